@@ -1,0 +1,55 @@
+"""The `harpia` command line (also `python -m harpia`).
+
+Each subcommand lives with what it drives and is imported only when used, so that `harpia map
+check` does not pay for pgmpy or unified-planning. A subcommand module has `main(argv, prog)`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("harpia.services.mission.cli", "fly the built-in demo mission on the shipped farm map"),
+    "run": ("harpia.services.mission.cli", "fly one mission in simulation over the whole mesh"),
+    "up": ("harpia.deploy.launcher", "start the mesh (all services) and keep it up"),
+    "goals": ("harpia.services.goals.cli", "add or remove goals of a running mission"),
+    "path": ("harpia.services.paths.cli", "plan one route, or a region's coverage pattern"),
+    "plan": ("harpia.services.planning.cli", "the task plan only (no flight)"),
+    "sim": ("harpia.services.vehicle.cli", "the simulated drone alone, as a MAVLink 2 vehicle"),
+    "map": ("harpia.mapcheck", "validate a map and print what it holds (map check FILE)"),
+    "replay": ("harpia.replay.cli", "replay a recording; --check compares outputs"),
+    "bench": ("harpia.bench", "benchmarks with reports"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: harpia COMMAND [options]", "", "commands:"]
+    lines += [f"  {name:<8} {help_}" for name, (_, help_) in COMMANDS.items()]
+    lines += ["", "harpia COMMAND --help for the options of one command."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(usage())
+        return 0
+    if args[0] == "--version":
+        from importlib.metadata import version
+
+        print(f"harpia {version('harpia')}")
+        return 0
+    entry = COMMANDS.get(args[0])
+    if entry is None:
+        print(f"harpia: error: unknown command {args[0]!r} (see harpia --help)", file=sys.stderr)
+        return 2
+    module = importlib.import_module(entry[0])
+    rc: int = module.main(args[1:], f"harpia {args[0]}") if args[0] not in ("demo", "run") else module.main(
+        args, "harpia"
+    )
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Harpia package."""

@@ -1,0 +1,96 @@
+"""The drone profile: speeds, battery, spray tank, camera, planning margins.
+
+Defaults are the original Harpia's constants (../shared/reference/README.md): 3.5 m/s, 0.042 %/s
+discharge (a full battery lasts ~40 min), 2.142 %/s recharge, 3 sprayings per tank, margins of
+15 % to a region and 5 % to a base, abort at 20 %.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from typing import Annotated, Any
+
+import msgspec
+
+from harpia.schemas.errors import InputError
+
+Pos = Annotated[float, msgspec.Meta(gt=0.0)]
+PctMargin = Annotated[float, msgspec.Meta(ge=0.0, lt=100.0)]
+
+
+class BatteryProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    capacity_pct: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 100.0
+    discharge_pct_s: Pos = 0.042  # hover/cruise at cruise speed in still air, health 1.0
+    recharge_pct_s: Pos = 2.142
+    cells: Annotated[int, msgspec.Meta(ge=1, le=14)] = 4
+    # Extra drain per (m/s of airspeed above cruise)^2, relative to the base rate: effort.
+    speed_drag_coeff: Annotated[float, msgspec.Meta(ge=0.0)] = 0.02
+
+
+class CameraProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    fov_x_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)] = 78.8
+    fov_y_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)] = 59.1
+    survey_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 120.0
+    overlap: Annotated[float, msgspec.Meta(ge=0.0, lt=1.0)] = 0.2
+    clean_s: Pos = 60.0
+
+
+class TankProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    loads: Annotated[int, msgspec.Meta(ge=1, le=100)] = 3
+    agents: Annotated[list[str], msgspec.Meta(min_length=1)] = msgspec.field(default_factory=lambda: ["A", "B"])
+    swath_m: Pos = 20.0
+    spray_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 5.0
+    refill_s: Pos = 60.0
+
+
+class DroneProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    name: Annotated[str, msgspec.Meta(min_length=1)] = "harpia-quad"
+    cruise_speed_mps: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 3.5
+    max_speed_mps: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 18.0
+    max_accel_mps2: Pos = 2.5
+    climb_speed_mps: Pos = 2.0
+    transit_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 30.0
+    battery: BatteryProfile = BatteryProfile()
+    camera: CameraProfile = CameraProfile()
+    tank: TankProfile = TankProfile()
+    region_margin_pct: PctMargin = 15.0
+    base_margin_pct: PctMargin = 5.0
+    abort_pct: PctMargin = 20.0
+    reserve_pct: PctMargin = 5.0
+
+    def validate(self, source: str = "drone profile") -> DroneProfile:
+        if self.max_speed_mps < self.cruise_speed_mps:
+            raise InputError(f"{source}: max_speed_mps {self.max_speed_mps} is below cruise_speed_mps")
+        return self
+
+
+DEFAULT_PROFILE = DroneProfile()
+
+
+def load_profile(path: str | os.PathLike[str] | None) -> DroneProfile:
+    """A profile from JSON or TOML (by extension); None gives the embedded defaults."""
+    if path is None:
+        return DEFAULT_PROFILE
+    p = os.fspath(path)
+    if not os.path.isfile(p):
+        raise InputError(f"{p}: no such file" if not os.path.exists(p) else f"{p}: not a regular file")
+    with open(p, "rb") as f:
+        raw = f.read(2_000_001)
+    if len(raw) > 2_000_000:
+        raise InputError(f"{p}: file too large for a drone profile")
+    try:
+        data: Any
+        if p.endswith(".toml"):
+            data = tomllib.loads(raw.decode("utf-8"))
+        else:
+            from harpia.schemas.geo import parse_json
+
+            data = parse_json(raw.decode("utf-8"), p)
+        return msgspec.convert(data, DroneProfile).validate(p)
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{p}: invalid TOML: {e}") from None
+    except msgspec.ValidationError as e:
+        raise InputError(f"{p}: {e}") from None

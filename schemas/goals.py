@@ -1,0 +1,55 @@
+"""The operator's mission and goals, and changes to them while the mission flies."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+
+from harpia.schemas.base import Message, Name, NonNeg
+
+GoalAction = Literal["take_image", "pulverize"]
+
+
+class Goal(msgspec.Struct, frozen=True, kw_only=True):
+    action: GoalAction
+    region: Name
+    agent: str = ""  # spray agent for pulverize; "" = the drone's default agent
+
+
+class GoalEvent(msgspec.Struct, frozen=True, kw_only=True):
+    """A goal added or removed at simulated time `at_s` (the original's add_N / remove_N)."""
+
+    at_s: NonNeg
+    op: Literal["add", "remove"]
+    goal: Goal
+
+
+class MissionSpec(msgspec.Struct, frozen=True, kw_only=True):
+    """The mission file (DESIGN.md §4), plus optional timed goal events."""
+
+    name: Name
+    start: Name
+    end: Name
+    goals: Annotated[list[Goal], msgspec.Meta(min_length=1, max_length=64)]
+    events: list[GoalEvent] = []
+
+
+class GoalAdd(Message, frozen=True, kw_only=True, tag="goal_add"):
+    goal: Goal
+
+
+class GoalRemove(Message, frozen=True, kw_only=True, tag="goal_remove"):
+    goal: Goal
+
+
+class GoalAck(Message, frozen=True, kw_only=True, tag="goal_ack"):
+    """The goal manager's answer to an operator's change."""
+
+    accepted: bool
+    reason: str = ""
+    goals: list[Goal] = []
+
+
+GoalUpdate = GoalAdd | GoalRemove
+GoalTopic = GoalAdd | GoalRemove | GoalAck

@@ -1,0 +1,72 @@
+"""The mission manager's dispatches, feedback, status and final summary; log messages."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+
+from harpia.schemas.base import Message, Name, NonNeg
+from harpia.schemas.planning import PlanAction
+
+MissionState = Literal[
+    "waiting", "planning", "flying", "replanning", "returning", "completed", "aborted", "infeasible"
+]
+
+
+class ActionDispatch(Message, frozen=True, kw_only=True, tag="dispatch"):
+    plan_id: Name
+    index: Annotated[int, msgspec.Meta(ge=0)]
+    action: PlanAction
+
+
+class ActionFeedback(Message, frozen=True, kw_only=True, tag="feedback"):
+    plan_id: Name
+    index: Annotated[int, msgspec.Meta(ge=0)]
+    status: Literal["succeeded", "failed", "skipped"]
+    reason: str = ""
+    battery_pct: float = 0.0
+
+
+class MissionStatus(Message, frozen=True, kw_only=True, tag="mission_status"):
+    state: MissionState
+    plan_id: str = ""
+    action_index: int = 0
+    action: str = ""
+    goals_total: int = 0
+    goals_achieved: int = 0
+    replans: int = 0
+    battery_pct: float = 0.0
+    text: str = ""
+
+
+class PlannerCount(msgspec.Struct, frozen=True, kw_only=True):
+    planner: str
+    count: int
+
+
+class MissionSummary(Message, frozen=True, kw_only=True, tag="mission_summary"):
+    status: Literal["completed", "aborted", "infeasible"]
+    reason: str = ""
+    goals_total: int
+    goals_achieved: int
+    replans: int
+    wall_plan_time_mean_s: NonNeg = 0.0  # wall clock: excluded from replay comparison
+    wall_plan_time_max_s: NonNeg = 0.0
+    path_planners: list[PlannerCount] = []
+    battery_min_pct: float
+    battery_final_pct: float
+    landed_at: str
+    nfz_violations: int
+    distance_m: NonNeg
+    mission_time_s: NonNeg
+
+
+MissionTopic = ActionDispatch | ActionFeedback
+StatusTopic = MissionStatus | MissionSummary
+
+
+class LogMessage(Message, frozen=True, kw_only=True, tag="log"):
+    level: Literal["debug", "info", "warning", "error"]
+    service: str
+    text: str

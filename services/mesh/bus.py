@@ -1,0 +1,58 @@
+"""The Bus protocol every service shell stands on, and the envelope it delivers.
+
+Three implementations: Zenoh (production, integration tests), in-memory (unit tests of cores)
+and replay (feeds a recording). Messages reach a service through one FIFO inbox, read by one
+loop: processing is single-threaded and in arrival order, which keeps cores deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import msgspec
+
+from harpia.schemas import topics as reg
+from harpia.schemas.topics import Topic
+
+
+@dataclass(frozen=True)
+class Envelope:
+    key: str
+    payload: bytes
+
+    def route(self) -> tuple[str, Topic] | None:
+        return reg.split_key(self.key)
+
+
+class Bus(Protocol):
+    uav: str
+
+    def publish(self, topic: Topic, msg: msgspec.Struct, uav: str | None = None) -> None: ...
+
+    def publish_raw(self, key: str, payload: bytes) -> None: ...
+
+    def subscribe(self, topic: Topic, uav: str | None = None) -> None: ...
+
+    def subscribe_raw(self, key_expr: str) -> None: ...
+
+    def recv(self, timeout: float) -> Envelope | None: ...
+
+    def declare_token(self, name: str) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class DecodeFailure(Exception):
+    """A payload that does not decode to its topic's type; the message names key and path."""
+
+
+def decode_envelope(env: Envelope) -> tuple[Topic, Any]:
+    r = env.route()
+    if r is None:
+        raise DecodeFailure(f"{env.key}: key outside the topic registry")
+    _, t = r
+    try:
+        return t, reg.decode(t, env.payload)
+    except (msgspec.ValidationError, msgspec.DecodeError) as e:
+        raise DecodeFailure(f"{env.key}: {e}") from None

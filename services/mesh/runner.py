@@ -1,0 +1,112 @@
+"""The generic service runner: a pure core plus a thin shell around a Bus.
+
+A core is `step(state, topic_name, message, now) -> (state, [(topic_name, message), ...])`.
+The runner decodes each envelope (a malformed message is logged, counted and dropped: the
+service goes on), advances the simulated clock from the message's `t`, calls the core and
+publishes what it returns. SIGTERM/SIGINT end the loop and close the session.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+import msgspec
+
+from harpia.schemas.mission import LogMessage
+from harpia.schemas.topics import BY_NAME, topic
+from harpia.services.mesh.bus import Bus, DecodeFailure, decode_envelope
+from harpia.services.mesh.clock import SimClock
+
+S = TypeVar("S")
+Out = list[tuple[str, msgspec.Struct]]
+StepFn = Callable[[S, str, Any, float], tuple[S, Out]]
+
+
+@dataclass
+class Stats:
+    received: int = 0
+    published: int = 0
+    malformed: int = 0
+    errors: int = 0
+
+
+@dataclass
+class Service(Generic[S]):
+    name: str
+    inputs: Sequence[str]
+    step: StepFn[S]
+    state: S
+    stats: Stats = field(default_factory=Stats)
+    clock: SimClock = field(default_factory=SimClock)
+    seq: dict[str, int] = field(default_factory=dict)
+
+    def stamp(self, topic_name: str, msg: msgspec.Struct, uav: str) -> msgspec.Struct:
+        """Fill seq (per topic) and, when left at 0, t (the clock) and uav."""
+        n = self.seq.get(topic_name, 0)
+        self.seq[topic_name] = n + 1
+        changes: dict[str, Any] = {"seq": n, "uav": uav}
+        if getattr(msg, "t", 0.0) == 0.0:
+            changes["t"] = self.clock.now()
+        return msgspec.structs.replace(msg, **changes)
+
+    def log(self, bus: Bus, level: str, text: str) -> None:
+        msg = self.stamp("log", LogMessage(level=level, service=self.name, text=text), bus.uav)  # type: ignore[arg-type]
+        bus.publish(topic("log"), msg)
+        print(f"[{self.name}] {level}: {text}", file=sys.stderr, flush=True)
+
+    def handle(self, bus: Bus, topic_name: str, msg: Any) -> None:
+        self.clock.advance_to(float(getattr(msg, "t", 0.0)))
+        try:
+            self.state, out = self.step(self.state, topic_name, msg, self.clock.now())
+        except Exception as e:  # a core bug must not take the mesh down: log it and go on
+            self.stats.errors += 1
+            self.log(bus, "error", f"{topic_name}: {type(e).__name__}: {e}")
+            return
+        self.emit(bus, out)
+
+    def emit(self, bus: Bus, out: Iterable[tuple[str, msgspec.Struct]]) -> None:
+        for name, m in out:
+            bus.publish(BY_NAME[name], self.stamp(name, m, bus.uav))
+            self.stats.published += 1
+
+    def run(self, bus: Bus, max_seconds: float = float("inf"), idle: Callable[[], None] | None = None) -> Stats:
+        for name in self.inputs:
+            bus.subscribe(BY_NAME[name])
+        stop = _StopFlag()
+        bus.declare_token(f"{bus.uav}/{self.name}")
+        deadline = time.monotonic() + max_seconds
+        while not stop.set and time.monotonic() < deadline:
+            env = bus.recv(0.1)
+            if env is None:
+                if idle is not None:
+                    idle()
+                continue
+            self.stats.received += 1
+            try:
+                t, msg = decode_envelope(env)
+            except DecodeFailure as e:
+                self.stats.malformed += 1
+                self.log(bus, "warning", f"malformed message dropped ({self.stats.malformed} so far): {e}")
+                continue
+            self.handle(bus, t.name, msg)
+        return self.stats
+
+
+class _StopFlag:
+    """Turns SIGTERM/SIGINT into a flag the loop polls, so the shell closes its session."""
+
+    def __init__(self) -> None:
+        self.set = False
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            try:
+                signal.signal(sig, self._on)
+            except ValueError:  # not the main thread (tests): the deadline bounds the loop
+                pass
+
+    def _on(self, signum: int, frame: object) -> None:
+        self.set = True

@@ -1,0 +1,145 @@
+"""The Zenoh implementation of the Bus: client sessions to a router on explicit endpoints.
+
+Multicast scouting is off, endpoints are explicit, connecting retries until a deadline, and the
+session is always closed (a session left open with callback subscribers hangs the process at exit).
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import time
+from typing import Any
+
+import msgspec
+import zenoh
+
+from harpia.schemas import topics as reg
+from harpia.schemas.errors import MeshError
+from harpia.services.mesh.bus import Envelope
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+LIVELINESS_PREFIX = "harpia/@live"
+
+
+def make_config(
+    mode: str = "client",
+    connect: list[str] | None = None,
+    listen: list[str] | None = None,
+    connect_timeout_ms: int = 5000,
+    extra: dict[str, Any] | None = None,
+) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
+    if connect is not None:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+        # Retry until the router answers or the deadline passes (default 0 fails at once).
+        conf.insert_json5("connect/timeout_ms", json.dumps(connect_timeout_ms))
+        conf.insert_json5("connect/exit_on_failure", "true")
+        conf.insert_json5("connect/retry", '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}')
+    if listen is not None:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    # A frozen process shows as gone after 1 s instead of the default 10 s lease.
+    conf.insert_json5("transport/link/tx/lease", "1000")
+    for k, v in (extra or {}).items():
+        conf.insert_json5(k, json.dumps(v))
+    return conf
+
+
+def open_session(conf: zenoh.Config, what: str) -> zenoh.Session:
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as e:
+        raise MeshError(f"{what}: cannot open Zenoh session: {e}") from None
+
+
+class ZenohBus:
+    def __init__(
+        self,
+        uav: str = "uav1",
+        endpoint: str = DEFAULT_ENDPOINT,
+        connect_timeout_ms: int = 5000,
+        config: zenoh.Config | None = None,
+    ) -> None:
+        self.uav = uav
+        self.endpoint = endpoint
+        conf = config or make_config("client", [endpoint], connect_timeout_ms=connect_timeout_ms)
+        self.session = open_session(conf, endpoint)
+        self.inbox: queue.Queue[Envelope] = queue.Queue()
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._subs: list[zenoh.Subscriber[Any]] = []
+        self._tokens: list[zenoh.LivelinessToken] = []
+        self._closed = False
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.inbox.put(Envelope(str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _publisher(self, key: str, t: reg.Topic | None) -> zenoh.Publisher:
+        p = self._pubs.get(key)
+        if p is None:
+            cc = zenoh.CongestionControl.BLOCK if t is None or t.congestion == "block" else zenoh.CongestionControl.DROP
+            rel = zenoh.Reliability.RELIABLE if t is None or t.reliable else zenoh.Reliability.BEST_EFFORT
+            p = self._pubs[key] = self.session.declare_publisher(key, congestion_control=cc, reliability=rel)
+        return p
+
+    def publish(self, topic: reg.Topic, msg: msgspec.Struct, uav: str | None = None) -> None:
+        key = topic.key(uav or self.uav)
+        self._publisher(key, topic).put(reg.encode(msg))
+
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        r = reg.split_key(key)
+        self._publisher(key, r[1] if r else None).put(payload)
+
+    def subscribe(self, topic: reg.Topic, uav: str | None = None) -> None:
+        self.subscribe_raw(topic.key(uav or self.uav))
+
+    def subscribe_raw(self, key_expr: str) -> None:
+        self._subs.append(self.session.declare_subscriber(key_expr, self._on_sample))
+
+    def recv(self, timeout: float) -> Envelope | None:
+        try:
+            return self.inbox.get(timeout=timeout) if timeout > 0 else self.inbox.get_nowait()
+        except queue.Empty:
+            return None
+
+    def declare_token(self, name: str) -> None:
+        self._tokens.append(self.session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/{name}"))
+
+    def live_services(self, timeout: float = 1.0) -> set[str]:
+        """Names with a liveliness token on the mesh now."""
+        out: set[str] = set()
+        replies = self.session.liveliness().get(f"{LIVELINESS_PREFIX}/**", timeout=timeout)
+        for r in replies:
+            if r.ok is not None:
+                out.add(str(r.ok.key_expr).removeprefix(LIVELINESS_PREFIX + "/"))
+        return out
+
+    def wait_for(self, names: set[str], timeout: float) -> set[str]:
+        """Wait until every name is live; returns those still missing at the deadline."""
+        deadline = time.monotonic() + timeout
+        missing = set(names)
+        while missing and time.monotonic() < deadline:
+            missing = names - self.live_services(timeout=0.5)
+            if missing:
+                time.sleep(0.02)
+        return missing
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for tok in self._tokens:
+            tok.undeclare()
+        for s in self._subs:
+            s.undeclare()
+        for p in self._pubs.values():
+            p.undeclare()
+        self.session.close()
+
+    def __enter__(self) -> ZenohBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

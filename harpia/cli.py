@@ -45,8 +45,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"harpia: error: unknown command {args[0]!r} (see harpia --help)", file=sys.stderr)
         return 2
     module = importlib.import_module(entry[0])
-    rc: int = module.main(args[1:], f"harpia {args[0]}") if args[0] not in ("demo", "run") else module.main(
-        args, "harpia"
+    rc: int = (
+        module.main(args[1:], f"harpia {args[0]}")
+        if args[0] not in ("demo", "run")
+        else module.main(args, "harpia")
     )
     return rc
 

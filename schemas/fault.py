@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-
 from harpia.schemas.base import Message, Name, NonNeg, Pct
 from harpia.schemas.planning import PlanAction
 

@@ -15,11 +15,10 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
-from shapely.validation import explain_validity
-
 from harpia.schemas.errors import InputError
 from harpia.schemas.frame import EnuFrame
+from shapely.geometry import Point, Polygon
+from shapely.validation import explain_validity
 
 MAX_MAP_BYTES = 20 * 1024 * 1024
 KINDS = ("boundary", "nfz", "region", "base")

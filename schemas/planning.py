@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-
 from harpia.schemas.base import Health, Lat, Lon, Message, Name, NonNeg, Pct
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.goals import Goal, MissionSpec
@@ -57,7 +56,13 @@ class PlanningProblem(Message, frozen=True, kw_only=True, tag="problem"):
 
 class PlanAction(msgspec.Struct, frozen=True, kw_only=True):
     name: Literal[
-        "go_to", "go_to_base", "take_image", "pulverize_region", "recharge_battery", "recharge_input", "clean_camera"
+        "go_to",
+        "go_to_base",
+        "take_image",
+        "pulverize_region",
+        "recharge_battery",
+        "recharge_input",
+        "clean_camera",
     ]
     args: list[str]
     start_s: NonNeg

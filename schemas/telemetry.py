@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-
 from harpia.schemas.base import Lat, Lon, Message, NonNeg, Pct
 
 FlightMode = Literal["landed", "takeoff", "hold", "mission", "guided", "rtl", "land", "failsafe"]

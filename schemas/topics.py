@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import msgspec
-
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.goals import GoalTopic, GoalUpdate
 from harpia.schemas.mission import LogMessage, MissionTopic, StatusTopic

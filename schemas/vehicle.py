@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-
 from harpia.schemas.base import GeoPoint, Message, Name, NonNeg
 
 CmdId = Annotated[int, msgspec.Meta(ge=0)]

@@ -11,9 +11,8 @@ import sys
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
-
 from harpia.schemas.frame import EnuFrame
+from shapely.geometry import Point, Polygon
 
 OUT = {0: "farm", 1: "campus", 2: "campus_field"}
 MARGIN_M = 150.0
@@ -44,13 +43,15 @@ def main(src: str) -> None:
                 feats.append(feature(kind, a["name"], {"type": "Polygon", "coordinates": [ring]}))
                 lonlat.extend(ring)
         arr = np.array(lonlat)
-        frame = EnuFrame(float((arr[:, 0].min() + arr[:, 0].max()) / 2), float((arr[:, 1].min() + arr[:, 1].max()) / 2))
+        frame = EnuFrame(
+            float((arr[:, 0].min() + arr[:, 0].max()) / 2), float((arr[:, 1].min() + arr[:, 1].max()) / 2)
+        )
         x, y = frame.to_local_arrays(arr[:, 0], arr[:, 1])
-        hull = shapely.convex_hull(shapely.MultiPoint([Point(a, b) for a, b in zip(x, y)]))
+        hull = shapely.convex_hull(shapely.MultiPoint([Point(a, b) for a, b in zip(x, y, strict=False)]))
         fence = hull.buffer(MARGIN_M, quad_segs=2)
         ex, ny = np.array(fence.exterior.coords).T
         blon, blat = frame.to_wgs84_arrays(ex, ny)
-        ring = [[round(a, 7), round(b, 7)] for a, b in zip(blon.tolist(), blat.tolist())]
+        ring = [[round(a, 7), round(b, 7)] for a, b in zip(blon.tolist(), blat.tolist(), strict=False)]
         ring[-1] = ring[0]
         if Polygon(ring).exterior.is_ccw is False:
             ring = ring[::-1]

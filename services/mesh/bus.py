@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import msgspec
-
 from harpia.schemas import topics as reg
 from harpia.schemas.topics import Topic
 

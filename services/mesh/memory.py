@@ -7,7 +7,6 @@ import queue
 from collections.abc import Iterable
 
 import msgspec
-
 from harpia.schemas import topics as reg
 from harpia.services.mesh.bus import Envelope
 

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
 import msgspec
-
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import BY_NAME, topic
 from harpia.services.mesh.bus import Bus, DecodeFailure, decode_envelope
@@ -74,7 +73,9 @@ class Service(Generic[S]):
             bus.publish(BY_NAME[name], self.stamp(name, m, bus.uav))
             self.stats.published += 1
 
-    def run(self, bus: Bus, max_seconds: float = float("inf"), idle: Callable[[], None] | None = None) -> Stats:
+    def run(
+        self, bus: Bus, max_seconds: float = float("inf"), idle: Callable[[], None] | None = None
+    ) -> Stats:
         for name in self.inputs:
             bus.subscribe(BY_NAME[name])
         stop = _StopFlag()

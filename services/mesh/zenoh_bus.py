@@ -13,7 +13,6 @@ from typing import Any
 
 import msgspec
 import zenoh
-
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
 from harpia.services.mesh.bus import Envelope
@@ -38,7 +37,9 @@ def make_config(
         # Retry until the router answers or the deadline passes (default 0 fails at once).
         conf.insert_json5("connect/timeout_ms", json.dumps(connect_timeout_ms))
         conf.insert_json5("connect/exit_on_failure", "true")
-        conf.insert_json5("connect/retry", '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}')
+        conf.insert_json5(
+            "connect/retry", '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}'
+        )
     if listen is not None:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     # A frozen process shows as gone after 1 s instead of the default 10 s lease.
@@ -79,7 +80,11 @@ class ZenohBus:
     def _publisher(self, key: str, t: reg.Topic | None) -> zenoh.Publisher:
         p = self._pubs.get(key)
         if p is None:
-            cc = zenoh.CongestionControl.BLOCK if t is None or t.congestion == "block" else zenoh.CongestionControl.DROP
+            cc = (
+                zenoh.CongestionControl.BLOCK
+                if t is None or t.congestion == "block"
+                else zenoh.CongestionControl.DROP
+            )
             rel = zenoh.Reliability.RELIABLE if t is None or t.reliable else zenoh.Reliability.BEST_EFFORT
             p = self._pubs[key] = self.session.declare_publisher(key, congestion_control=cc, reliability=rel)
         return p

@@ -1,0 +1,70 @@
+"""The common command line of every service process, and its main loop.
+
+`python -m harpia.services.<name>.service --uav U --endpoint E --map M [--drone P] [--health H]
+[--seed N]`: the launcher passes the same options to every service. A shell builds its core from
+these options and hands it to `serve`, which opens the Zenoh session, runs the loop and closes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from harpia.schemas.drone import DroneProfile, load_profile
+from harpia.schemas.errors import HarpiaError
+from harpia.schemas.geo import FarmMap, resolve_map
+from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.runner import Service, StepFn
+from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT, ZenohBus
+
+
+def common_parser(prog: str) -> ArgParser:
+    ap = ArgParser(prog=prog)
+    ap.add_argument("--uav", default="uav1", help="drone id: the <uav> of harpia/<uav>/... keys")
+    ap.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help="the router's Zenoh endpoint")
+    ap.add_argument("--map", default="farm", help="map file or shipped map name")
+    ap.add_argument("--drone", default=None, help="drone profile (JSON or TOML); default: embedded")
+    ap.add_argument("--health", type=float, default=1.0, help="battery health in (0, 1]")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    ap.add_argument("--max-seconds", type=float, default=float("inf"), help="stop after this wall time")
+    return ap
+
+
+class ServiceContext:
+    """What a shell's core factory gets: parsed options, map and profile, already validated."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.uav: str = args.uav
+        self.fmap: FarmMap = resolve_map(args.map)
+        self.profile: DroneProfile = load_profile(args.drone)
+        if not 0.0 < args.health <= 1.0:
+            raise HarpiaError(f"--health {args.health}: must be in (0, 1]")
+        self.health: float = args.health
+        self.seed: int = args.seed
+
+
+def serve(
+    name: str,
+    inputs: Sequence[str],
+    build: Callable[[ServiceContext], tuple[StepFn[Any], Any]],
+    argv: Sequence[str] | None = None,
+    extra_args: Callable[[ArgParser], None] | None = None,
+    idle: Callable[[Service[Any], ZenohBus], None] | None = None,
+) -> int:
+    ap = common_parser(f"harpia-{name}")
+    if extra_args is not None:
+        extra_args(ap)
+    args = ap.parse_args(argv)
+    try:
+        ctx = ServiceContext(args)
+        step, state = build(ctx)
+        svc: Service[Any] = Service(name=name, inputs=list(inputs), step=step, state=state)
+        with ZenohBus(uav=ctx.uav, endpoint=args.endpoint) as bus:
+            svc.run(bus, max_seconds=args.max_seconds, idle=(lambda: idle(svc, bus)) if idle else None)
+    except HarpiaError as e:
+        print(f"harpia-{name}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    return 0

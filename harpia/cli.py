@@ -46,9 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     module = importlib.import_module(entry[0])
     rc: int = (
-        module.main(args[1:], f"harpia {args[0]}")
-        if args[0] not in ("demo", "run")
-        else module.main(args, "harpia")
+        module.main(args[1:], f"harpia {args[0]}") if args[0] not in ("demo", "run") else module.main(args, "harpia")
     )
     return rc
 

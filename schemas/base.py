@@ -2,7 +2,7 @@
 
 Every message is a frozen msgspec Struct with keyword-only fields. `t` is *simulated* mission
 time in seconds (the vehicle owns the clock; DESIGN.md §3); `seq` counts messages per publisher
-and topic. No field is Optional: absent values are empty strings or lists, so that payloads
+and topic; `src` names the publishing service. No field is Optional: absent values are empty strings or lists, so that payloads
 never hold JSON `null` (Foxglove's JSON Schema reader rejects it).
 """
 
@@ -27,6 +27,9 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=F
     uav: UavId = "uav1"
     t: NonNeg = 0.0
     seq: Annotated[int, msgspec.Meta(ge=0)] = 0
+    # The publishing service; several services publish on some topics (log, planning/problem),
+    # and the replay checker compares each service's own outputs.
+    src: str = ""
 
 
 class GeoPoint(msgspec.Struct, frozen=True, array_like=False):

@@ -69,29 +69,46 @@ class DroneProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
 DEFAULT_PROFILE = DroneProfile()
 
 
-def load_profile(path: str | os.PathLike[str] | None) -> DroneProfile:
-    """A profile from JSON or TOML (by extension); None gives the embedded defaults."""
-    if path is None:
-        return DEFAULT_PROFILE
-    p = os.fspath(path)
-    if not os.path.isfile(p):
-        raise InputError(f"{p}: no such file" if not os.path.exists(p) else f"{p}: not a regular file")
-    with open(p, "rb") as f:
-        raw = f.read(2_000_001)
-    if len(raw) > 2_000_000:
-        raise InputError(f"{p}: file too large for a drone profile")
-    try:
-        data: Any
-        if p.endswith(".toml"):
-            data = tomllib.loads(raw.decode("utf-8"))
-        else:
-            from harpia.schemas.geo import parse_json
+MAX_PROFILE_BYTES = 2_000_000
 
-            data = parse_json(raw.decode("utf-8"), p)
-        return msgspec.convert(data, DroneProfile).validate(p)
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{p}: invalid TOML: {e}") from None
+
+def load_profile(path: str | os.PathLike[str] | None) -> DroneProfile:
+    """A profile from JSON or TOML (by extension); None or "" (the configs' "embedded") gives the
+    embedded defaults."""
+    if path is None or os.fspath(path) == "":
+        return DEFAULT_PROFILE
+    from harpia.schemas.geo import check_finite, parse_json, read_text_file
+
+    p = os.fspath(path)
+    text = read_text_file(p, MAX_PROFILE_BYTES, "drone profile")
+    data: Any
+    if p.lower().endswith(".toml"):
+        if not text.strip():
+            raise InputError(f"{p}: empty file")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise InputError(f"{p}: invalid TOML: {e}") from None
+        except RecursionError:
+            raise InputError(f"{p}: TOML nested too deeply") from None
+    else:
+        data = parse_json(text, p)
+    check_finite(data, p)  # TOML accepts inf and nan, and `gt=0` lets inf through
+    try:
+        prof = msgspec.convert(data, DroneProfile)
     except msgspec.ValidationError as e:
         raise InputError(f"{p}: {e}") from None
+    return _check_profile(prof.validate(p), p)
+
+
+def _check_profile(prof: DroneProfile, source: str) -> DroneProfile:
+    """Cross-field and element rules the Struct's constraints cannot say."""
+    agents = prof.tank.agents
+    for i, a in enumerate(agents):
+        if not a.strip():
+            raise InputError(f"{source}: tank.agents[{i}]: empty agent name")
+        if a in agents[:i]:
+            raise InputError(f"{source}: tank.agents[{i}]: duplicate agent {a!r}")
+    if prof.abort_pct < prof.reserve_pct:
+        raise InputError(f"{source}: abort_pct {prof.abort_pct} is below reserve_pct {prof.reserve_pct}")
+    return prof

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-from harpia.schemas.base import Message, Name, NonNeg
+from harpia.schemas.base import Health, Message, Name, NonNeg
 
 GoalAction = Literal["take_image", "pulverize"]
 
@@ -52,3 +52,16 @@ class GoalAck(Message, frozen=True, kw_only=True, tag="goal_ack"):
 
 GoalUpdate = GoalAdd | GoalRemove
 GoalTopic = GoalAdd | GoalRemove | GoalAck
+
+
+class MissionStart(Message, frozen=True, kw_only=True, tag="mission_start"):
+    """Operator -> goals: fly this mission (already validated against the map by the sender;
+    the goal manager validates again). `assumed_health` is what planning assumes at first; the
+    battery's real health is for fault detection to find out in flight."""
+
+    mission: MissionSpec
+    assumed_health: Health = 1.0
+    engine: Literal["fast", "tamer", "kairos", "auto"] = "auto"
+
+
+GoalRequest = GoalAdd | GoalRemove | MissionStart

@@ -3,41 +3,63 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
-from harpia.schemas.geo import FarmMap, parse_json
-from harpia.schemas.goals import Goal, MissionSpec
+from harpia.schemas.geo import FarmMap, parse_json, read_text_file
+from harpia.schemas.goals import Goal, GoalEvent, MissionSpec
 
 MAX_MISSION_BYTES = 2_000_000
+# Keys a mission file may carry beside the fields of MissionSpec (editors add `$schema`).
+_EXTRA_KEYS = frozenset({"$schema", "description"})
 
 
 def load_mission(path: str | os.PathLike[str], fmap: FarmMap, profile: DroneProfile) -> MissionSpec:
     p = os.fspath(path)
-    if not os.path.exists(p):
-        raise InputError(f"{p}: no such file")
-    if not os.path.isfile(p):
-        raise InputError(f"{p}: not a regular file")
-    with open(p, "rb") as f:
-        raw = f.read(MAX_MISSION_BYTES + 1)
-    if len(raw) > MAX_MISSION_BYTES:
-        raise InputError(f"{p}: file too large for a mission")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise InputError(f"{p}: not UTF-8 text (byte {e.start})") from None
-    return parse_mission(parse_json(text, p), fmap, profile, p)
+    return parse_mission(parse_json(read_text_file(p, MAX_MISSION_BYTES, "mission file"), p), fmap, profile, p)
 
 
 def parse_mission(
     doc: object, fmap: FarmMap, profile: DroneProfile, source: str = "<mission>"
 ) -> MissionSpec:
+    _check_keys(doc, source)
     try:
         spec = msgspec.convert(doc, MissionSpec)
     except msgspec.ValidationError as e:
         raise InputError(f"{source}: {e}") from None
     return check_mission(spec, fmap, profile, source)
+
+
+def _fields(t: type[msgspec.Struct]) -> frozenset[str]:
+    return frozenset(f.encode_name for f in msgspec.structs.fields(t))
+
+
+def _unknown(obj: object, allowed: frozenset[str], source: str, path: str) -> None:
+    if isinstance(obj, dict):
+        extra = sorted(str(k) for k in obj if k not in allowed)
+        if extra:
+            # msgspec ignores unknown fields of these types; in a file they are typos (`agnet`)
+            # that would silently change the mission, so refuse them by name.
+            raise InputError(f"{source}: unknown key {extra[0][:60]!r} at `{path}`")
+
+
+def _check_keys(doc: object, source: str) -> None:
+    _unknown(doc, _fields(MissionSpec) | _EXTRA_KEYS, source, "$")
+    if not isinstance(doc, dict):
+        return
+    goal_keys = _fields(Goal)
+    goals: Any = doc.get("goals")
+    if isinstance(goals, list):
+        for i, g in enumerate(goals):
+            _unknown(g, goal_keys, source, f"$.goals[{i}]")
+    events: Any = doc.get("events")
+    if isinstance(events, list):
+        for i, e in enumerate(events):
+            _unknown(e, _fields(GoalEvent), source, f"$.events[{i}]")
+            if isinstance(e, dict):
+                _unknown(e.get("goal"), goal_keys, source, f"$.events[{i}].goal")
 
 
 def check_goal(g: Goal, fmap: FarmMap, profile: DroneProfile, where: str) -> Goal:

@@ -52,6 +52,9 @@ class PlanningProblem(Message, frozen=True, kw_only=True, tag="problem"):
     reason: str = "initial"  # why this problem: initial, fault, goals_changed, ...
     engine: Literal["fast", "tamer", "kairos", "auto"] = "auto"
     previous_plan_id: str = ""
+    # The map's bases (recharge/refill/clean); empty = every name in distances that has no
+    # RegionCost and is not "here".
+    bases: list[str] = []
 
 
 class PlanAction(msgspec.Struct, frozen=True, kw_only=True):

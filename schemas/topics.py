@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 import msgspec
 from harpia.schemas.fault import FaultDecision, FaultQuery
-from harpia.schemas.goals import GoalTopic, GoalUpdate
+from harpia.schemas.goals import GoalRequest, GoalTopic
 from harpia.schemas.mission import LogMessage, MissionTopic, StatusTopic
 from harpia.schemas.paths import PathsReply, PathsRequest
 from harpia.schemas.planning import PlanningProblem, PlanReply
@@ -37,7 +37,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic("vehicle/telemetry", VehicleStatus, doc="vehicle -> all: telemetry, geofence violations, events"),
     Topic("vehicle/command", VehicleCommand, doc="mission -> vehicle"),
     Topic("vehicle/reply", VehicleReply, doc="vehicle -> mission: acknowledgements and completions"),
-    Topic("goals/request", GoalUpdate, doc="operator -> goals: add or remove a goal"),
+    Topic("goals/request", GoalRequest, doc="operator -> goals: start a mission, add or remove a goal"),
     Topic("goals/accepted", GoalTopic, doc="goals -> mission, operator: validated changes and answers"),
     Topic("planning/problem", PlanningProblem, doc="goals, mission -> planning"),
     Topic("planning/plan", PlanReply, doc="planning -> mission, goals"),

@@ -78,3 +78,57 @@ class CommandDone(Message, frozen=True, kw_only=True, tag="done"):
 
 
 VehicleReply = CommandAck | CommandDone
+
+
+# --- Fault scenarios (issue 3 §3): data, loaded from TOML/JSON and recorded with the mission ---
+
+_Dur = Annotated[float, msgspec.Meta(ge=0.0, le=1e7)]
+
+
+class _Fault(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, tag_field="kind"):
+    t: _Dur  # simulated time (s) at which the fault fires
+
+
+class HealthDrop(_Fault, frozen=True, kw_only=True, tag="health_drop"):
+    """Battery health falls to `health` (the drain rate becomes discharge / health)."""
+
+    health: Annotated[float, msgspec.Meta(gt=0.0, le=1.0)]
+
+
+class CapacityLoss(_Fault, frozen=True, kw_only=True, tag="capacity_loss"):
+    """The state of charge drops at once by `pct` percentage points (a failing cell)."""
+
+    pct: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)]
+
+
+class WindChange(_Fault, frozen=True, kw_only=True, tag="wind"):
+    """The wind becomes this (mean speed, direction it comes from, gust standard deviation)."""
+
+    mean_mps: Annotated[float, msgspec.Meta(ge=0.0, le=60.0)] = 0.0
+    dir_deg: Annotated[float, msgspec.Meta(ge=-360.0, le=360.0)] = 0.0
+    gust_mps: Annotated[float, msgspec.Meta(ge=0.0, le=30.0)] = 0.0
+
+
+class GpsNoise(_Fault, frozen=True, kw_only=True, tag="gps_noise"):
+    """Reported positions get Gaussian noise of `sigma_m` for `duration_s` (0: until the end)."""
+
+    sigma_m: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)]
+    duration_s: _Dur = 0.0
+
+
+class TelemetryDropout(_Fault, frozen=True, kw_only=True, tag="telemetry_dropout"):
+    """No telemetry samples for `duration_s` (commands and replies still pass)."""
+
+    duration_s: Annotated[float, msgspec.Meta(gt=0.0, le=1e7)]
+
+
+class MotorOut(_Fault, frozen=True, kw_only=True, tag="motor_out"):
+    """A motor fails: the vehicle lands where it is and cannot take off again."""
+
+
+Fault = HealthDrop | CapacityLoss | WindChange | GpsNoise | TelemetryDropout | MotorOut
+
+
+class FaultScenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    name: str = ""
+    faults: list[Fault] = []

@@ -8,8 +8,10 @@ publishes what it returns. SIGTERM/SIGINT end the loop and close the session.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -18,7 +20,7 @@ from typing import Any, Generic, TypeVar
 import msgspec
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import BY_NAME, topic
-from harpia.services.mesh.bus import Bus, DecodeFailure, decode_envelope
+from harpia.services.mesh.bus import Bus, DecodeFailure, Envelope, decode_envelope
 from harpia.services.mesh.clock import SimClock
 
 S = TypeVar("S")
@@ -48,7 +50,7 @@ class Service(Generic[S]):
         """Fill seq (per topic) and, when left at 0, t (the clock) and uav."""
         n = self.seq.get(topic_name, 0)
         self.seq[topic_name] = n + 1
-        changes: dict[str, Any] = {"seq": n, "uav": uav}
+        changes: dict[str, Any] = {"seq": n, "uav": uav, "src": self.name}
         if getattr(msg, "t", 0.0) == 0.0:
             changes["t"] = self.clock.now()
         return msgspec.structs.replace(msg, **changes)
@@ -74,28 +76,40 @@ class Service(Generic[S]):
             self.stats.published += 1
 
     def run(
-        self, bus: Bus, max_seconds: float = float("inf"), idle: Callable[[], None] | None = None
+        self,
+        bus: Bus,
+        max_seconds: float = float("inf"),
+        idle: Callable[[], None] | None = None,
+        stop: threading.Event | None = None,
     ) -> Stats:
+        """Serve until SIGTERM/SIGINT (main thread only), `stop` is set, or `max_seconds` pass."""
         for name in self.inputs:
             bus.subscribe(BY_NAME[name])
-        stop = _StopFlag()
-        bus.declare_token(f"{bus.uav}/{self.name}")
-        deadline = time.monotonic() + max_seconds
-        while not stop.set and time.monotonic() < deadline:
-            env = bus.recv(0.1)
-            if env is None:
-                if idle is not None:
-                    idle()
-                continue
-            self.stats.received += 1
-            try:
-                t, msg = decode_envelope(env)
-            except DecodeFailure as e:
-                self.stats.malformed += 1
-                self.log(bus, "warning", f"malformed message dropped ({self.stats.malformed} so far): {e}")
-                continue
-            self.handle(bus, t.name, msg)
+        flag = _StopFlag()
+        try:
+            bus.declare_token(f"{bus.uav}/{self.name}")
+            deadline = time.monotonic() + max_seconds
+            while not flag.set and not (stop is not None and stop.is_set()) and time.monotonic() < deadline:
+                env = bus.recv(min(0.1, max(0.0, deadline - time.monotonic())))
+                if env is None:
+                    if idle is not None:
+                        idle()
+                    continue
+                self.receive(bus, env)
+        finally:
+            flag.restore()
         return self.stats
+
+    def receive(self, bus: Bus, env: Envelope) -> None:
+        """One envelope: decode (malformed: log, count, drop), then the core."""
+        self.stats.received += 1
+        try:
+            t, msg = decode_envelope(env)
+        except DecodeFailure as e:
+            self.stats.malformed += 1
+            self.log(bus, "warning", f"malformed message dropped ({self.stats.malformed} so far): {e}")
+            return
+        self.handle(bus, t.name, msg)
 
 
 class _StopFlag:
@@ -103,11 +117,17 @@ class _StopFlag:
 
     def __init__(self) -> None:
         self.set = False
+        self._previous: dict[int, Any] = {}
         for sig in (signal.SIGTERM, signal.SIGINT):
-            try:
-                signal.signal(sig, self._on)
-            except ValueError:  # not the main thread (tests): the deadline bounds the loop
-                pass
+            # Not the main thread (tests) raises ValueError: `stop` or the deadline ends the loop.
+            with contextlib.suppress(ValueError):
+                self._previous[sig] = signal.signal(sig, self._on)
 
     def _on(self, signum: int, frame: object) -> None:
         self.set = True
+
+    def restore(self) -> None:
+        # Give the host its handlers back (pytest's SIGINT, an embedding launcher's SIGTERM).
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()

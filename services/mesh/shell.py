@@ -29,7 +29,23 @@ def common_parser(prog: str) -> ArgParser:
     ap.add_argument("--health", type=float, default=1.0, help="battery health in (0, 1]")
     ap.add_argument("--seed", type=int, default=0, help="seed of every random choice")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="stop after this wall time")
+    ap.add_argument(
+        "--zenoh-config", default="", help="a Zenoh JSON5 config file (secure profile: TLS, auth); replaces --endpoint"
+    )
     return ap
+
+
+def open_bus(args: argparse.Namespace) -> ZenohBus:
+    """The service's session: the plain loopback client, or the one a config file describes."""
+    if args.zenoh_config:
+        import zenoh
+
+        try:
+            conf = zenoh.Config.from_file(args.zenoh_config)
+        except (zenoh.ZError, OSError, ValueError) as e:
+            raise HarpiaError(f"--zenoh-config {args.zenoh_config}: {e}") from None
+        return ZenohBus(uav=args.uav, endpoint=args.endpoint, config=conf)
+    return ZenohBus(uav=args.uav, endpoint=args.endpoint)
 
 
 class ServiceContext:
@@ -62,7 +78,7 @@ def serve(
         ctx = ServiceContext(args)
         step, state = build(ctx)
         svc: Service[Any] = Service(name=name, inputs=list(inputs), step=step, state=state)
-        with ZenohBus(uav=ctx.uav, endpoint=args.endpoint) as bus:
+        with open_bus(args) as bus:
             svc.run(bus, max_seconds=args.max_seconds, idle=(lambda: idle(svc, bus)) if idle else None)
     except HarpiaError as e:
         print(f"harpia-{name}: error: {e}", file=sys.stderr)

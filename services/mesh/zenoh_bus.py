@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import queue
 import time
+from collections.abc import Callable
 from typing import Any
 
 import msgspec
@@ -120,6 +121,21 @@ class ZenohBus:
             if r.ok is not None:
                 out.add(str(r.ok.key_expr).removeprefix(LIVELINESS_PREFIX + "/"))
         return out
+
+    def watch_liveliness(
+        self, on_change: Callable[[str, bool], None], pattern: str = "**", history: bool = True
+    ) -> None:
+        """Call `on_change(name, alive)` for every token under `pattern` that appears (True) or
+        goes (False); with `history`, the tokens already live are reported at once. The callback
+        runs on a Zenoh thread; the subscriber is undeclared at close."""
+
+        def cb(sample: zenoh.Sample) -> None:
+            name = str(sample.key_expr).removeprefix(LIVELINESS_PREFIX + "/")
+            on_change(name, sample.kind == zenoh.SampleKind.PUT)
+
+        self._subs.append(
+            self.session.liveliness().declare_subscriber(f"{LIVELINESS_PREFIX}/{pattern}", cb, history=history)
+        )
 
     def wait_for(self, names: set[str], timeout: float) -> set[str]:
         """Wait until every name is live; returns those still missing at the deadline."""

@@ -1,0 +1,329 @@
+"""Mesh benchmarks: round trip through our Bus vs raw Zenoh, and launcher start-up.
+
+`python -m harpia.deploy.bench [--rounds R] [--n N] [--out docs/bench/mesh.md]`
+
+1. Round trip between two processes through the router. *Ours*: a client ZenohBus publishes a
+   VehicleCommand (msgspec JSON), the echo service (runner.Service in its own process) decodes it,
+   runs its core, stamps and publishes a CommandAck; the client decodes the ack. *Raw*: the same
+   payload bytes through plain Zenoh sessions, the echo answering from its subscriber callback.
+   Both run in the same invocation, interleaved round by round, so that load from other work on
+   the machine hits both alike; the ratio is the figure to read.
+2. Throughput: N commands published back to back, time until the N-th answer is in.
+3. Start-up: Launcher.start() until every service's liveliness token is seen, for meshes of echo
+   services and, when its modules are importable, the shipped config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import platform
+import queue
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from harpia.deploy.config import LauncherConfig, load_config, parse_config
+from harpia.deploy.launcher import Launcher
+from harpia.schemas import topics as reg
+from harpia.schemas.errors import HarpiaError
+from harpia.schemas.vehicle import Arm
+from harpia.services.mesh.bus import decode_envelope
+from harpia.services.mesh.testing import endpoint, free_port, router, service_process
+from harpia.services.mesh.zenoh_bus import ZenohBus, make_config, open_session
+
+PING, PONG = "bench/raw/ping", "bench/raw/pong"
+
+
+# ---- the raw side ---------------------------------------------------------------------------
+def raw_echo(ep: str, seconds: float) -> int:
+    """The raw echo process: answer every ping from the subscriber callback, bytes untouched."""
+    import signal
+    import threading
+
+    done = threading.Event()
+    for s in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(s, lambda *_: done.set())
+    with open_session(make_config("client", [ep]), ep) as session:
+        pub = session.declare_publisher(PONG, congestion_control=zenoh.CongestionControl.BLOCK)
+        sub = session.declare_subscriber(PING, lambda s: pub.put(s.payload))
+        token = session.liveliness().declare_token("harpia/@live/bench/raw")  # dropped = undeclared
+        done.wait(seconds)
+        token.undeclare()
+        sub.undeclare()
+        pub.undeclare()
+    return 0
+
+
+class RawClient:
+    def __init__(self, ep: str) -> None:
+        self.session = open_session(make_config("client", [ep]), ep)
+        self.pub = self.session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.inbox: queue.Queue[bytes] = queue.Queue()
+        # A callback into a queue: what our Bus does too, so the difference is our layer's own work.
+        self.sub = self.session.declare_subscriber(PONG, lambda s: self.inbox.put(s.payload.to_bytes()))
+
+    def ping(self, payload: bytes) -> None:
+        self.pub.put(payload)
+
+    def pong(self, timeout: float) -> bytes | None:
+        try:
+            return self.inbox.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.pub.undeclare()
+        self.session.close()
+
+
+# ---- measurements ------------------------------------------------------------------------------
+def round_trips_ours(bus: ZenohBus, n: int, start_id: int) -> list[float]:
+    out = []
+    cmd = reg.topic("vehicle/command")
+    for i in range(start_id, start_id + n):
+        t0 = time.perf_counter()
+        bus.publish(cmd, Arm(cmd_id=i))
+        while True:
+            env = bus.recv(2.0)
+            if env is None:
+                raise HarpiaError(f"echo did not answer command {i}")
+            if decode_envelope(env)[1].cmd_id == i:
+                break
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def round_trips_raw(client: RawClient, payload: bytes, n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        client.ping(payload)
+        if client.pong(2.0) is None:
+            raise HarpiaError("raw echo did not answer")
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def throughput(send: Callable[[int], None], recv_one: Callable[[], bool], n: int) -> float:
+    t0 = time.perf_counter()
+    for i in range(n):
+        send(i)
+    got = 0
+    while got < n and recv_one():
+        got += 1
+    dt = time.perf_counter() - t0
+    if got < n:
+        raise HarpiaError(f"throughput: {got} of {n} answers arrived")
+    return n / dt
+
+
+def pct(xs: list[float], q: float) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dict[str, Any]:
+    with router(log=tmp / "router.log") as ep:
+        echo_cmd = ["-m", "harpia.services.mesh.echo", "--name", "bench", "--endpoint", ep]
+        raw_cmd = ["-m", "harpia.deploy.bench", "--raw-echo", "--endpoint", ep]
+        with (
+            service_process(echo_cmd, tmp / "echo.log"),
+            service_process(raw_cmd, tmp / "raw.log"),
+            ZenohBus(endpoint=ep) as bus,
+        ):
+            bus.subscribe(reg.topic("vehicle/reply"))
+            if bus.wait_for({"uav1/bench", "bench/raw"}, 15.0):
+                raise HarpiaError("echo processes did not come up")
+            raw = RawClient(ep)
+            try:
+                payload = reg.encode(Arm(cmd_id=123456))
+                ours: list[float] = []
+                rawl: list[float] = []
+                round_trips_ours(bus, 200, 0)  # warm-up: publishers declared, caches hot
+                round_trips_raw(raw, payload, 200)
+                next_id = 1000
+                ratios = []  # per round: both sides saw the same load
+                for _ in range(rounds):
+                    a = round_trips_ours(bus, per_round, next_id)
+                    next_id += per_round
+                    b = round_trips_raw(raw, payload, per_round)
+                    ours += a
+                    rawl += b
+                    ratios.append(pct(a, 0.5) / pct(b, 0.5))
+                cmd = reg.topic("vehicle/command")
+                tp_ours, tp_raw = [], []
+                for _ in range(3):
+                    tp_ours.append(
+                        throughput(
+                            lambda i: bus.publish(cmd, Arm(cmd_id=i)),
+                            lambda: (e := bus.recv(5.0)) is not None and decode_envelope(e) is not None,
+                            n_tput,
+                        )
+                    )
+                    tp_raw.append(throughput(lambda i: raw.ping(payload), lambda: raw.pong(5.0) is not None, n_tput))
+            finally:
+                raw.close()
+    return {
+        "payload_bytes": len(payload),
+        "n": len(ours),
+        "ours": {"p50": pct(ours, 0.5), "p99": pct(ours, 0.99), "mean": statistics.fmean(ours)},
+        "raw": {"p50": pct(rawl, 0.5), "p99": pct(rawl, 0.99), "mean": statistics.fmean(rawl)},
+        "tput_ours": statistics.median(tp_ours),
+        "tput_raw": statistics.median(tp_raw),
+        "n_tput": n_tput,
+        "round_ratio": statistics.median(ratios),
+        "rounds": rounds,
+    }
+
+
+def echo_mesh(n: int) -> LauncherConfig:
+    text = f'[mesh]\nendpoint = "{endpoint(free_port())}"\n'
+    for i in range(n):
+        text += f'[[services]]\nname = "e{i}"\nmodule = "harpia.services.mesh.echo"\nargs = ["--name", "e{i}"]\n'
+    return parse_config(text, "bench mesh")
+
+
+SLOWEST: dict[str, dict[str, float]] = {}
+
+
+def time_start(cfg: LauncherConfig, tmp: Path, label: str, timeout: float = 20.0) -> float | str:
+    # cwd = the scratch directory: whatever a service writes (the recorder's MCAP) lands there.
+    launcher = Launcher(cfg, log_dir=str(tmp / "logs"), cwd=str(tmp))
+    t0 = time.perf_counter()
+    try:
+        launcher.start(timeout)
+    except HarpiaError as e:
+        return f"failed: {e}"
+    dt = time.perf_counter() - t0
+    for name, t in launcher.live_after().items():
+        SLOWEST.setdefault(label, {})[name] = max(t, SLOWEST.get(label, {}).get(name, 0.0))
+    launcher.stop()
+    return dt
+
+
+def bench_startup(sizes: list[int], repeats: int, tmp: Path) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for n in sizes:
+        label = f"{n} echo services"
+        out[label] = [time_start(echo_mesh(n), tmp, label) for _ in range(repeats)]
+    real = load_config()
+    missing = [s.module for s in real.services if importlib.util.find_spec(s.module) is None]
+    if missing:
+        out["shipped config"] = f"not run: modules missing: {', '.join(missing)}"
+    else:
+        real = real.with_overrides({"mesh.endpoint": endpoint(free_port())})
+        out["shipped config"] = [time_start(real, tmp, "shipped config") for _ in range(repeats)]
+    return out
+
+
+# ---- report -------------------------------------------------------------------------------------
+def us(x: float) -> str:
+    return f"{x * 1e6:.0f} µs"
+
+
+def fmt_runs(runs: Any) -> str:
+    if isinstance(runs, str):
+        return runs
+    ok = [r for r in runs if isinstance(r, float)]
+    bad = [r for r in runs if isinstance(r, str)]
+    text = ", ".join(f"{r:.2f}" for r in ok) + " s" if ok else ""
+    if ok:
+        text = f"median **{statistics.median(ok):.2f} s**, max {max(ok):.2f} s ({text})"
+    return text + ("; " + "; ".join(bad) if bad else "")
+
+
+def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
+    o, r = rt["ours"], rt["raw"]
+    ratio50, ratio99 = o["p50"] / r["p50"], o["p99"] / r["p99"]
+    lines = [
+        "# Mesh benchmark",
+        "",
+        f"Reproduce: `python -m harpia.deploy.bench {' '.join(argv)}`".rstrip() + "",
+        "",
+        f"Machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
+        f"eclipse-zenoh {version('eclipse-zenoh')}, msgspec {version('msgspec')}; "
+        f"2 cores shared with other work while measured: read the ratios, the absolute figures move with the load. "
+        f"Run at {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        "",
+        "## Round trip between two processes through the router (loopback)",
+        "",
+        f"{rt['n']} round trips each, interleaved in rounds; payload {rt['payload_bytes']} B "
+        "(an `Arm` command as msgspec JSON). *Ours*: ZenohBus publish -> echo service (runner.Service: "
+        "decode, core, stamp, encode, publish) -> ZenohBus recv + decode. *Raw*: the same bytes through "
+        "plain Zenoh sessions, echoed from the subscriber callback.",
+        "",
+        "| path | p50 | p99 | mean | msg/s (round trips, pipelined) |",
+        "|---|---|---|---|---|",
+        f"| ours (msgspec + Bus + runner) | {us(o['p50'])} | {us(o['p99'])} | {us(o['mean'])} "
+        f"| {rt['tput_ours']:,.0f} |",
+        f"| raw Zenoh bytes | {us(r['p50'])} | {us(r['p99'])} | {us(r['mean'])} | {rt['tput_raw']:,.0f} |",
+        f"| ratio ours / raw | {ratio50:.2f}x | {ratio99:.2f}x | {o['mean'] / r['mean']:.2f}x | "
+        f"{rt['tput_raw'] / rt['tput_ours']:.2f}x slower |",
+        "",
+        f"Median over the {rt['rounds']} rounds of (ours p50 / raw p50 in that round): "
+        f"**{rt['round_ratio']:.2f}x**.",
+        "",
+        f"Targets: ours <= 1.3x raw (p50 {'met' if ratio50 <= 1.3 else 'NOT met'}: {ratio50:.2f}x); "
+        f"p50 round trip < 0.5 ms ({'met' if o['p50'] < 5e-4 else 'NOT met'}: {us(o['p50'])}). "
+        f"Throughput: {rt['n_tput']} commands published back to back, time to the last answer (median of 3).",
+        "",
+        "## Start-up: `Launcher.start()` to every service live (liveliness tokens seen)",
+        "",
+        "Includes spawning the router and every service process (Python start-up, imports, Zenoh session, "
+        "token). Target < 3 s.",
+        "",
+        "| mesh | start-up |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {fmt_runs(v)} |" for k, v in st.items()]
+    if "shipped config" in SLOWEST:
+        per = sorted(SLOWEST["shipped config"].items(), key=lambda kv: -kv[1])
+        lines += [
+            "",
+            "Shipped config, spawn to token per service (worst of the runs): "
+            + ", ".join(f"{n} {t:.2f} s" for n, t in per)
+            + ".",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args_in = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(prog="python -m harpia.deploy.bench")
+    ap.add_argument("--raw-echo", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--endpoint", default="", help=argparse.SUPPRESS)
+    ap.add_argument("--rounds", type=int, default=40)
+    ap.add_argument("--per-round", type=int, default=150)
+    ap.add_argument("--throughput-n", type=int, default=5000)
+    ap.add_argument("--sizes", default="3,7,12", help="echo mesh sizes for the start-up figure")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default="docs/bench/mesh.md")
+    args = ap.parse_args(args_in)
+    if args.raw_echo:
+        return raw_echo(args.endpoint, 600.0)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="harpia-bench-") as d:
+        tmp = Path(d)
+        print("round trips ...", file=sys.stderr, flush=True)
+        rt = bench_round_trip(args.rounds, args.per_round, args.throughput_n, tmp)
+        print("start-up ...", file=sys.stderr, flush=True)
+        st = bench_startup([int(x) for x in args.sizes.split(",")], args.repeats, tmp)
+    text = report(rt, st, args_in)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+    print(f"written to {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

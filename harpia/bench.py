@@ -1,0 +1,38 @@
+"""`harpia bench NAME [options]`: the benchmarks, each writing its report under docs/.
+
+Each benchmark is a module runnable on its own (`python -m MODULE`); this command runs it as
+`__main__` with the remaining options, so both ways give the same report.
+"""
+
+from __future__ import annotations
+
+import runpy
+import sys
+
+BENCHES: dict[str, tuple[str, str]] = {
+    "table3": ("harpia.services.mission.table3", "the paper's Table 3 scenarios, end to end over the mesh"),
+    "paths": ("harpia.services.paths.bench", "path planners vs the visibility-graph optimum and OMPL"),
+    "planning": ("harpia.services.planning.bench", "task planning engines: plan time and makespan"),
+    "fault": ("harpia.services.fault.bench", "fault detection: decision time and decision quality"),
+    "vehicle": ("harpia.services.vehicle.bench", "simulator speed, MAVLink upload, telemetry rate"),
+    "mesh": ("harpia.deploy.bench", "bus round trip vs raw Zenoh, start-up time"),
+    "recorder": ("harpia.replay.bench", "MCAP recorder throughput"),
+}
+
+
+def main(argv: list[str], prog: str) -> int:
+    if not argv or argv[0] in ("-h", "--help"):
+        print(f"usage: {prog} NAME [options]\n\nbenchmarks:")
+        for name, (_, text) in BENCHES.items():
+            print(f"  {name:<9} {text}")
+        return 0 if argv else 2
+    entry = BENCHES.get(argv[0])
+    if entry is None:
+        print(f"{prog}: error: unknown benchmark {argv[0]!r} (one of {', '.join(BENCHES)})", file=sys.stderr)
+        return 2
+    sys.argv = [f"{prog} {argv[0]}", *argv[1:]]
+    try:
+        runpy.run_module(entry[0], run_name="__main__", alter_sys=True)
+    except SystemExit as e:
+        return int(e.code or 0) if not isinstance(e.code, str) else 1
+    return 0

@@ -1,0 +1,204 @@
+"""`harpia replay FILE --check`: re-run every service core on its recorded inputs and compare.
+
+For each service in the recording, its core is built the way its process built it (from the
+command line the recording's metadata holds), fed the messages of its input topics in recorded
+order through the same runner code (`Service.receive`), and what it publishes is compared with
+what it published in flight (messages whose `src` is that service), payload for payload, fields
+named `wall_*` excepted (wall-clock measurements). The first difference names the service,
+topic, sequence number and field; the exit status is then 1.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+from harpia.replay.reader import Recorded, Recording, read_recording
+from harpia.schemas.errors import InputError
+from harpia.schemas.topics import BY_NAME, Topic
+from harpia.services.mesh.bus import Envelope
+from harpia.services.mesh.runner import Service
+from harpia.services.mesh.shell import ServiceContext, common_parser
+
+# The services whose cores can be replayed, by process name -> module of their shell.
+SERVICE_MODULES: dict[str, str] = {
+    "vehicle": "harpia.services.vehicle.service",
+    "paths": "harpia.services.paths.service",
+    "planning": "harpia.services.planning.service",
+    "fault": "harpia.services.fault.service",
+    "goals": "harpia.services.goals.service",
+    "mission": "harpia.services.mission.service",
+}
+# The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
+META_RECORD, META_KEY = "harpia", "services"
+
+
+@dataclass
+class CaptureBus:
+    """A Bus that keeps what a core publishes instead of sending it."""
+
+    uav: str
+    published: list[tuple[str, bytes]] = field(default_factory=list)
+
+    def publish(self, topic: Topic, msg: msgspec.Struct, uav: str | None = None) -> None:
+        from harpia.schemas.topics import encode
+
+        self.published.append((topic.name, encode(msg)))
+
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        self.published.append((key, payload))
+
+    def subscribe(self, topic: Topic, uav: str | None = None) -> None:
+        pass
+
+    def subscribe_raw(self, key_expr: str) -> None:
+        pass
+
+    def recv(self, timeout: float) -> Envelope | None:
+        return None
+
+    def declare_token(self, name: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class Difference:
+    service: str
+    topic: str
+    seq: int
+    field: str
+    recorded: Any
+    replayed: Any
+
+    def __str__(self) -> str:
+        return (
+            f"{self.service}: {self.topic} seq {self.seq}: field {self.field!r} differs: "
+            f"recorded {_short(self.recorded)}, replayed {_short(self.replayed)}"
+        )
+
+
+def _short(v: Any) -> str:
+    s = json.dumps(v, sort_keys=True)
+    return s if len(s) <= 120 else s[:117] + "..."
+
+
+def _strip(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _strip(v) for k, v in obj.items() if not k.startswith("wall_")}
+    if isinstance(obj, list):
+        return [_strip(v) for v in obj]
+    return obj
+
+
+def _first_diff(a: Any, b: Any, path: str = "$") -> tuple[str, Any, Any] | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if k not in a or k not in b:
+                return (f"{path}.{k}", a.get(k), b.get(k))
+            d = _first_diff(a[k], b[k], f"{path}.{k}")
+            if d:
+                return d
+        return None
+    if isinstance(a, list) and isinstance(b, list):
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
+            d = _first_diff(x, y, f"{path}[{i}]")
+            if d:
+                return d
+        if len(a) != len(b):
+            return (f"{path} (length)", len(a), len(b))
+        return None
+    return None if a == b else (path, a, b)
+
+
+def _service_argv(rec: Recording) -> dict[str, list[str]]:
+    raw = rec.metadata.get(META_RECORD, {}).get(META_KEY)
+    if not raw:
+        raise InputError(f"{rec.path}: no {META_RECORD}.{META_KEY} metadata: cannot rebuild the service cores")
+    try:
+        table = json.loads(raw)
+    except ValueError:
+        raise InputError(f"{rec.path}: {META_RECORD}.{META_KEY} metadata is not JSON") from None
+    return {str(k): [str(a) for a in v] for k, v in table.items()}
+
+
+def build_service(name: str, argv: list[str]) -> Service[Any]:
+    mod = importlib.import_module(SERVICE_MODULES[name])
+    ap = common_parser(f"replay-{name}")
+    extra = getattr(mod, "extra_args", None)
+    if extra is not None:
+        extra(ap)
+    args = ap.parse_args(argv)
+    step, state = mod.build(ServiceContext(args))
+    return Service(name=name, inputs=list(mod.INPUTS), step=step, state=state)
+
+
+def check_service(rec: Recording, name: str, argv: list[str], uav: str) -> tuple[int, Difference | None]:
+    svc = build_service(name, argv)
+    bus = CaptureBus(uav=uav)
+    inputs = set(svc.inputs)
+    for m in rec.messages:
+        if m.uav == uav and m.topic in inputs:
+            svc.receive(bus, Envelope(m.key, m.payload))  # type: ignore[arg-type]
+    recorded: dict[str, list[Recorded]] = {}
+    for m in rec.messages:
+        if m.uav == uav and m.topic and _src(m) == name:
+            recorded.setdefault(m.topic, []).append(m)
+    replayed: dict[str, list[bytes]] = {}
+    for topic_name, payload in bus.published:
+        replayed.setdefault(topic_name, []).append(payload)
+    compared = 0
+    for topic_name in sorted(set(recorded) | set(replayed)):
+        got = [_strip(msgspec.json.decode(p)) for p in replayed.get(topic_name, [])]
+        want = [_strip(msgspec.json.decode(m.payload)) for m in sorted(recorded.get(topic_name, []), key=_seq)]
+        for w, g in zip(want, got, strict=False):
+            d = _first_diff(w, g)
+            if d:
+                return compared, Difference(name, topic_name, int(w.get("seq", -1)), d[0], d[1], d[2])
+            compared += 1
+        if len(want) != len(got):
+            seq = len(min(want, got, key=len))
+            return compared, Difference(name, topic_name, seq, "(message count)", len(want), len(got))
+    return compared, None
+
+
+def _src(m: Recorded) -> str:
+    try:
+        return str(msgspec.json.decode(m.payload).get("src", ""))
+    except msgspec.DecodeError:
+        return ""
+
+
+def _seq(m: Recorded) -> int:
+    return int(msgspec.json.decode(m.payload).get("seq", 0))
+
+
+def run_check(path: str, out: Any = sys.stdout) -> int:
+    rec = read_recording(path)
+    if not rec.complete:
+        print(f"{path}: recording is truncated ({rec.truncation}); checking what is there", file=sys.stderr)
+    services = _service_argv(rec)
+    uavs = rec.uavs() or ["uav1"]
+    worst = 0
+    for uav in uavs:
+        for name in SERVICE_MODULES:
+            if name not in services:
+                continue
+            n, diff = check_service(rec, name, services[name], uav)
+            if diff is not None:
+                print(f"replay check FAILED: {diff}", file=out)
+                return 1
+            print(f"{uav}/{name:<9} {n:6d} messages identical", file=out)
+            worst = max(worst, 0)
+    print("replay check passed", file=out)
+    return worst
+
+
+def known_topics() -> list[str]:
+    return sorted(BY_NAME)

@@ -1,0 +1,120 @@
+"""`harpia replay FILE [--json] [--check]`: what a recording holds, per channel.
+
+Prints a table (count, first/last sim time, rate) and says whether the file was truncated.
+`--json` prints one JSON object instead. A bad file exits 2 with one line.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from harpia.replay.reader import Recording, read_recording
+from harpia.services.mesh.cli import ArgParser, guarded, print_json
+
+# Metadata values longer than this (the map's GeoJSON, the mission text) are summarised.
+_SHORT = 120
+
+
+def channel_table(rec: Recording) -> list[dict[str, Any]]:
+    rows: dict[str, dict[str, Any]] = {}
+    for r in rec.messages:
+        row = rows.get(r.key)
+        if row is None:
+            row = rows[r.key] = {"key": r.key, "topic": r.topic, "count": 0, "first_s": r.t, "last_s": r.t}
+        row["count"] += 1
+        row["first_s"] = min(row["first_s"], r.t)
+        row["last_s"] = max(row["last_s"], r.t)
+    for key in rec.channels:  # channels declared but never written still show, with 0
+        rows.setdefault(
+            key,
+            {
+                "key": key,
+                "topic": rec.channels[key].metadata.get("topic", ""),
+                "count": 0,
+                "first_s": 0.0,
+                "last_s": 0.0,
+            },
+        )
+    for row in rows.values():
+        span = row["last_s"] - row["first_s"]
+        row["rate_hz"] = round((row["count"] - 1) / span, 3) if row["count"] > 1 and span > 0 else 0.0
+    return sorted(rows.values(), key=lambda x: str(x["key"]))
+
+
+def summary(rec: Recording) -> dict[str, Any]:
+    meta = {
+        name: {k: (v if len(v) <= _SHORT else f"<{len(v)} chars>") for k, v in rec.metadata[name].items()}
+        for name in sorted(rec.metadata)
+    }
+    times = [r.t for r in rec.messages]
+    return {
+        "file": rec.path,
+        "complete": rec.complete,
+        "truncation": rec.truncation,
+        "messages": len(rec.messages),
+        "start_s": min(times) if times else 0.0,
+        "end_s": max(times) if times else 0.0,
+        "uavs": rec.uavs(),
+        "metadata": meta,
+        "channels": channel_table(rec),
+    }
+
+
+def print_table(s: dict[str, Any]) -> None:
+    head = s["metadata"].get("harpia", {})
+    mapname = s["metadata"].get("map", {}).get("name", "-")
+    print(
+        f"{s['file']}: {s['messages']} messages, sim time {s['start_s']:.3f}-{s['end_s']:.3f} s, "
+        f"map {mapname}, seed {head.get('seed', '-')}, harpia {head.get('version', '-')}"
+    )
+    if not s["complete"]:
+        print(f"TRUNCATED: the file has no summary ({s['truncation']}); read up to the last complete chunk")
+    w = max([len(c["key"]) for c in s["channels"]] + [7])
+    print(f"{'channel':<{w}}  {'count':>8}  {'first_s':>10}  {'last_s':>10}  {'rate_hz':>9}")
+    for c in s["channels"]:
+        print(f"{c['key']:<{w}}  {c['count']:>8}  {c['first_s']:>10.3f}  {c['last_s']:>10.3f}  {c['rate_hz']:>9.3f}")
+
+
+# --- the --check hook (the lead's replay checker) ------------------------------------------------
+CHECK_MODULE = "harpia.replay.check"
+
+
+def run_check(path: str, prog: str) -> int:
+    """Delegates to harpia.replay.check.run_check(path) -> int when that module exists."""
+    if importlib.util.find_spec(CHECK_MODULE) is None:
+        print(f"{prog}: error: replay check not available", file=sys.stderr)
+        return 2
+    rc: int = importlib.import_module(CHECK_MODULE).run_check(path)
+    return rc
+
+
+# -------------------------------------------------------------------------------------------------
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
+    ap = ArgParser(prog=prog, description="what a recording holds; --check re-runs the service cores on it")
+    ap.add_argument("file", help="an MCAP recording")
+    ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    ap.add_argument("--check", action="store_true", help="re-run every service core on its recorded inputs")
+    args = ap.parse_args(argv)
+
+    def body() -> int:
+        rec = read_recording(args.file)  # bad file: InputError -> exit 2, one line
+        if args.check:
+            return run_check(args.file, prog)
+        s = summary(rec)
+        if args.json:
+            print_json(s)
+        else:
+            print_table(s)
+        return 0
+
+    return int(guarded(prog, body))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

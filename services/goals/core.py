@@ -1,0 +1,123 @@
+"""The goal manager's core (the paper's Algorithm 1): owns the mission as the operator states it.
+
+On a MissionStart it validates the mission against the map and the drone, asks path planning for
+the route-length table once, and publishes the initial planning problem. While the mission
+flies it validates goal additions and removals and forwards the accepted ones to the mission
+manager, which applies them at the next action boundary (and replans from the current state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+from harpia.schemas.drone import DroneProfile
+from harpia.schemas.errors import InputError
+from harpia.schemas.geo import FarmMap
+from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove, MissionSpec, MissionStart
+from harpia.schemas.mission import LogMessage, MissionSummary
+from harpia.schemas.missionfile import check_goal, check_mission
+from harpia.schemas.paths import DistanceReply, DistanceRequest
+from harpia.schemas.planning import DroneState, PlanningProblem
+
+Out = list[tuple[str, msgspec.Struct]]
+
+
+@dataclass
+class GoalsState:
+    fmap: FarmMap
+    profile: DroneProfile
+    spec: MissionSpec | None = None
+    start: MissionStart | None = None
+    goals: list[Goal] = field(default_factory=list)
+    expect_req: int = -1
+    requests: int = 0
+    finished: bool = False
+
+
+def make_core(fmap: FarmMap, profile: DroneProfile) -> tuple[Any, GoalsState]:
+    return step, GoalsState(fmap=fmap, profile=profile)
+
+
+def _log(level: str, text: str) -> tuple[str, msgspec.Struct]:
+    return ("log", LogMessage(level=level, service="goals", text=text))  # type: ignore[arg-type]
+
+
+def _ack(ok: bool, reason: str, goals: list[Goal]) -> tuple[str, msgspec.Struct]:
+    return ("goals/accepted", GoalAck(accepted=ok, reason=reason, goals=list(goals)))
+
+
+def initial_problem(s: GoalsState, start: MissionStart, spec: MissionSpec, reply: DistanceReply) -> PlanningProblem:
+    """The first problem: landed at the start base, full battery, empty tank, clean camera."""
+    lon, lat = s.fmap.to_wgs84(*s.fmap.bases[spec.start])
+    p = s.profile
+    return PlanningProblem(
+        problem_id=f"{spec.name}.p0",
+        map_name=s.fmap.name,
+        mission=spec,
+        profile=p,
+        health=start.assumed_health,
+        discharge_pct_s=p.battery.discharge_pct_s / start.assumed_health,
+        state=DroneState(at=spec.start, lon=lon, lat=lat, battery_pct=100.0),
+        distances=reply.distances,
+        coverage=reply.coverage,
+        reason="initial",
+        engine=start.engine,
+    )
+
+
+def step(s: GoalsState, topic: str, msg: Any, now: float) -> tuple[GoalsState, Out]:
+    out: Out = []
+    if isinstance(msg, MissionStart):
+        if s.spec is not None:
+            out.append(_ack(False, "a mission is already running on this mesh", s.goals))
+            return s, out
+        try:
+            spec = check_mission(msg.mission, s.fmap, s.profile, f"mission {msg.mission.name!r}")
+        except InputError as e:
+            out.append(_ack(False, str(e), []))
+            return s, out
+        s.spec, s.start, s.goals = spec, msg, list(spec.goals)
+        s.requests += 1
+        s.expect_req = s.requests
+        out.append(("paths/request", DistanceRequest(req_id=s.expect_req)))
+        out.append(_log("info", f"mission {spec.name!r} accepted: {len(spec.goals)} goals; asking for route lengths"))
+    elif isinstance(msg, DistanceReply) and msg.req_id == s.expect_req and s.spec and s.start:
+        s.expect_req = -1
+        if not msg.ok:
+            out.append(_ack(False, f"route lengths unavailable: {msg.reason}", s.goals))
+            return s, out
+        out.append(("planning/problem", initial_problem(s, s.start, s.spec, msg)))
+        out.append(_ack(True, "mission started", s.goals))
+    elif isinstance(msg, GoalAdd | GoalRemove):
+        out.extend(_change(s, msg))
+    elif isinstance(msg, MissionSummary) and not s.finished:
+        s.finished = True
+        out.append(
+            _log("info", f"mission outcome: {msg.status}, {msg.goals_achieved}/{msg.goals_total} goals {msg.reason}")
+        )
+    return s, out
+
+
+def _change(s: GoalsState, m: GoalAdd | GoalRemove) -> Out:
+    if s.spec is None or s.finished:
+        return [_ack(False, "no mission is flying", s.goals)]
+    try:
+        g = check_goal(m.goal, s.fmap, s.profile, "goal")
+    except InputError as e:
+        return [_ack(False, str(e), s.goals)]
+    if isinstance(m, GoalAdd):
+        if g in s.goals:
+            return [_ack(False, f"goal {g.action} {g.region} is already in the mission", s.goals)]
+        s.goals.append(g)
+        fwd: msgspec.Struct = GoalAdd(goal=g)
+    else:
+        if g not in s.goals:
+            return [_ack(False, f"goal {g.action} {g.region} is not in the mission", s.goals)]
+        s.goals.remove(g)
+        fwd = GoalRemove(goal=g)
+    return [
+        ("goals/accepted", fwd),
+        _ack(True, f"{'added' if isinstance(m, GoalAdd) else 'removed'} {g.action} {g.region}", s.goals),
+    ]

@@ -1,0 +1,229 @@
+"""`harpia run` and `harpia demo`: start the whole mesh, fly one mission in simulated time, stop.
+
+Everything is validated before anything starts (bad input: exit 2, one line). The mesh runs as
+real processes through the launcher, on a free loopback port; this command is a client of it:
+it submits the mission to the goal manager, prints progress on stderr, waits for the mission
+manager's summary, stops every process (the recorder finishes its MCAP file) and prints the
+summary (`--json`: one JSON object, DESIGN.md §4). Exit 0 completed, 3 infeasible, 1 aborted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import sys
+import time
+from importlib import resources
+from typing import Any
+
+import msgspec
+from harpia.schemas.drone import load_profile
+from harpia.schemas.errors import InputError, MeshError
+from harpia.schemas.geo import resolve_map
+from harpia.schemas.goals import GoalAck, MissionSpec, MissionStart
+from harpia.schemas.mission import MissionStatus, MissionSummary
+from harpia.schemas.missionfile import load_mission, parse_mission
+from harpia.schemas.topics import decode, split_key, topic
+from harpia.services.mesh.cli import ArgParser, guarded, print_json
+
+DEMO_MISSION = "demo_mission.json"
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
+    if not demo:
+        ap.add_argument("--map", required=True, help="map file or shipped map name")
+        ap.add_argument("--mission", required=True, help="mission file (JSON)")
+    ap.add_argument("--uav", default="uav1")
+    ap.add_argument("--drone", default=None, help="drone profile (JSON/TOML); default embedded")
+    ap.add_argument("--health", type=float, default=1.0 if not demo else 0.7, help="real battery health in (0, 1]")
+    ap.add_argument("--assumed-health", type=float, default=1.0, help="health planning assumes at take-off")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--engine", choices=["fast", "tamer", "kairos", "auto"], default="auto")
+    ap.add_argument("--faults", default=None, help="fault scenario for the simulator (TOML/JSON)")
+    ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
+    ap.add_argument("--wind-dir", type=float, default=0.0, help="wind direction (deg, from north)")
+    ap.add_argument("--wind-gust", type=float, default=0.0, help="gust strength (m/s)")
+    ap.add_argument("--out", default="runs", help="directory of the MCAP recording")
+    ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the mission (s)")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def main(argv: list[str], prog: str) -> int:
+    cmd = argv[0] if argv else "run"
+    demo = cmd == "demo"
+    ap = ArgParser(prog=f"{prog} {cmd}", description=__doc__.splitlines()[0])
+    add_run_args(ap, demo)
+    args = ap.parse_args(argv[1:])
+    return guarded(f"{prog} {cmd}", lambda: run(args, demo))
+
+
+def _validate(args: argparse.Namespace, demo: bool) -> tuple[Any, Any, MissionSpec, str, str]:
+    for name in ("health", "assumed_health"):
+        v = getattr(args, name)
+        if not 0.0 < v <= 1.0:
+            raise InputError(f"--{name.replace('_', '-')} {v}: must be in (0, 1]")
+    if args.timeout <= 0:
+        raise InputError(f"--timeout {args.timeout}: must be positive")
+    profile = load_profile(args.drone)
+    if demo:
+        map_arg = "farm"
+        fmap = resolve_map(map_arg)
+        text = resources.files("harpia.maps").joinpath(DEMO_MISSION).read_text()
+        spec = parse_mission(json.loads(text), fmap, profile, DEMO_MISSION)
+        mission_path = str(resources.files("harpia.maps").joinpath(DEMO_MISSION))
+    else:
+        map_arg = args.map
+        fmap = resolve_map(map_arg)
+        spec = load_mission(args.mission, fmap, profile)
+        mission_path = args.mission
+    if args.faults is not None and not os.path.isfile(args.faults):
+        raise InputError(f"{args.faults}: no such fault scenario file")
+    return fmap, profile, spec, map_arg, mission_path
+
+
+def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
+    """The mission's services (the recorder comes after: it records their command lines)."""
+    from harpia.deploy.config import ServiceSpec
+
+    vehicle_args = ["--start", spec.start]
+    if args.faults:
+        vehicle_args += ["--faults", args.faults]
+    if args.wind_mean or args.wind_gust:
+        vehicle_args += [
+            "--wind-mean",
+            str(args.wind_mean),
+            "--wind-dir",
+            str(args.wind_dir),
+            "--wind-gust",
+            str(args.wind_gust),
+        ]
+    return [
+        ServiceSpec(name="vehicle", module="harpia.services.vehicle.service", args=vehicle_args),
+        ServiceSpec(name="paths", module="harpia.services.paths.service"),
+        ServiceSpec(name="planning", module="harpia.services.planning.service"),
+        ServiceSpec(name="fault", module="harpia.services.fault.service"),
+        ServiceSpec(name="goals", module="harpia.services.goals.service"),
+        ServiceSpec(name="mission", module="harpia.services.mission.service"),
+    ]
+
+
+def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
+    """Fly one mission over a fresh mesh; the summary (DESIGN.md §4 fields)."""
+    from harpia.deploy.config import LauncherConfig, MeshConfig, MissionOptions, ServiceSpec
+    from harpia.deploy.launcher import Launcher
+    from harpia.services.mesh.zenoh_bus import ZenohBus
+
+    _, _, spec, map_arg, mission_path = _validate(args, demo)
+    os.makedirs(args.out, exist_ok=True)
+    mcap = os.path.abspath(os.path.join(args.out, f"{spec.name}-h{args.health:g}-s{args.seed}.mcap"))
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    cfg = LauncherConfig(
+        mesh=MeshConfig(endpoint=endpoint, uav=args.uav),
+        mission=MissionOptions(
+            map=map_arg, drone=args.drone or "", health=args.health, seed=args.seed, start=spec.start
+        ),
+        services=_services(args, spec),
+    )
+    # The recorder keeps every service's command line, so that `harpia replay --check` can
+    # rebuild each core exactly as it ran.
+    argvs = {sv.name: Launcher(cfg).command(sv)[3:] for sv in cfg.services}
+    rec_args = ["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs)]
+    cfg = msgspec.structs.replace(
+        cfg, services=[ServiceSpec(name="recorder", module="harpia.replay.recorder", args=rec_args), *cfg.services]
+    )
+    say = (lambda _m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    t0 = time.monotonic()
+    summary: MissionSummary | None = None
+    # Starting all services takes ~3 s here; under load (benchmarks, CI) allow more.
+    cfg = msgspec.structs.replace(cfg, launcher=msgspec.structs.replace(cfg.launcher, start_timeout_s=60.0))
+    with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)):
+        say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
+        with ZenohBus(uav=args.uav, endpoint=endpoint) as bus:
+            for name in ("mission/status", "goals/accepted"):
+                bus.subscribe(topic(name))
+            time.sleep(0.05)  # let the subscriptions reach the router before the start
+            bus.publish(
+                topic("goals/request"),
+                MissionStart(mission=spec, assumed_health=args.assumed_health, engine=args.engine, uav=args.uav),
+            )
+            summary = _wait(bus, args.timeout, say)
+    wall = time.monotonic() - t0
+    if summary is None:
+        raise MeshError(f"no mission summary within {args.timeout:.0f} s (recording: {mcap})")
+    return summary_json(summary, wall, mcap)
+
+
+def run(args: argparse.Namespace, demo: bool) -> int:
+    out = execute(args, demo)
+    if args.json:
+        print_json(out)
+    else:
+        _print_summary(out)
+    return {"completed": 0, "infeasible": 3}.get(str(out["status"]), 1)
+
+
+def _wait(bus: Any, timeout: float, say: Any) -> MissionSummary | None:
+    deadline = time.monotonic() + timeout
+    last = ""
+    while time.monotonic() < deadline:
+        env = bus.recv(0.2)
+        if env is None:
+            continue
+        r = split_key(env.key)
+        if r is None:
+            continue
+        try:
+            msg = decode(r[1], env.payload)
+        except msgspec.MsgspecError:
+            continue
+        if isinstance(msg, MissionSummary):
+            return msg
+        if isinstance(msg, GoalAck) and not msg.accepted:
+            raise InputError(f"mission refused: {msg.reason}")
+        if isinstance(msg, MissionStatus):
+            line = f"[t={msg.t:7.0f} s] {msg.state:<10} {msg.action} battery {msg.battery_pct:5.1f} % {msg.text}"
+            if line != last:
+                say(line.rstrip())
+                last = line
+    return None
+
+
+def summary_json(s: MissionSummary, wall: float, mcap: str) -> dict[str, Any]:
+    return {
+        "status": s.status,
+        "reason": s.reason,
+        "goals_total": s.goals_total,
+        "goals_achieved": s.goals_achieved,
+        "replans": s.replans,
+        "plan_time_s": {"mean": round(s.wall_plan_time_mean_s, 4), "max": round(s.wall_plan_time_max_s, 4)},
+        "path_planners": {p.planner: p.count for p in s.path_planners},
+        "battery_min_pct": round(s.battery_min_pct, 2),
+        "battery_final_pct": round(s.battery_final_pct, 2),
+        "landed_at": s.landed_at or None,
+        "nfz_violations": s.nfz_violations,
+        "distance_m": round(s.distance_m, 1),
+        "mission_time_s": round(s.mission_time_s, 1),
+        "wall_time_s": round(wall, 2),
+        "mcap": mcap,
+    }
+
+
+def _print_summary(o: dict[str, Any]) -> None:
+    print(f"mission {o['status']}" + (f": {o['reason']}" if o["reason"] else ""))
+    print(f"  goals       {o['goals_achieved']}/{o['goals_total']}, replans {o['replans']}")
+    print(f"  battery     min {o['battery_min_pct']} %, final {o['battery_final_pct']} %, landed at {o['landed_at']}")
+    print(f"  flight      {o['distance_m']} m in {o['mission_time_s']} s simulated ({o['wall_time_s']} s wall)")
+    print(
+        f"  planning    mean {o['plan_time_s']['mean']} s, max {o['plan_time_s']['max']} s; routes {o['path_planners']}"
+    )
+    print(f"  no-fly-zone violations {o['nfz_violations']}")
+    print(f"  recording   {o['mcap']}")

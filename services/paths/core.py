@@ -1,0 +1,151 @@
+"""The paths service core: route, coverage and distance-table requests in, replies out.
+
+Pure apart from the wall-clock figure in `wall_time_s` (excluded from replay comparison): the
+reply depends only on the map, the profile, and the request (its seed seeds the planner's RNG).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import msgspec
+import numpy as np
+from harpia.schemas.base import GeoPoint
+from harpia.schemas.drone import DroneProfile
+from harpia.schemas.errors import InputError
+from harpia.schemas.geo import FarmMap
+from harpia.schemas.paths import (
+    CoverageReply,
+    CoverageRequest,
+    DistanceReply,
+    DistanceRequest,
+    RouteReply,
+    RouteRequest,
+)
+from harpia.services.paths import planners
+from harpia.services.paths.collision import CollisionModel, collision_model
+from harpia.services.paths.coverage import coverage
+from harpia.services.paths.route import XY, NoRoute, Route, RouteResult
+from harpia.services.paths.table import distance_table, distance_table_with
+
+REQUEST_TOPIC = "paths/request"
+REPLY_TOPIC = "paths/reply"
+Out = list[tuple[str, msgspec.Struct]]
+
+
+@dataclass(frozen=True)
+class PathsState:
+    fmap: FarmMap
+    profile: DroneProfile
+    cmodel: CollisionModel
+    seed: int
+    answered: int = 0
+
+
+def plan_route(cmodel: CollisionModel, o: XY, d: XY, planner: str, battery_pct: float, seed: int) -> RouteResult:
+    """One route with the named planner (`auto`: the selector's choice; if that planner finds
+    nothing, the exact planner answers, and the result names it)."""
+    rng = np.random.default_rng(seed)
+    name = planners.choose(cmodel, o, d, battery_pct) if planner == "auto" else planner
+    r = planners.run(name, cmodel, o, d, rng)
+    if planner == "auto" and isinstance(r, NoRoute) and name != "visgraph":
+        r = planners.run("visgraph", cmodel, o, d, rng)
+    return r
+
+
+def _geo(
+    fmap: FarmMap, pts: tuple[XY, ...], first: GeoPoint | None = None, last: GeoPoint | None = None
+) -> list[GeoPoint]:
+    out = [GeoPoint(lon=lon, lat=lat) for lon, lat in (fmap.to_wgs84(x, y) for x, y in pts)]
+    # The ends are the request's own points, bit for bit (no round trip through the frame).
+    if first is not None and out:
+        out[0] = first
+    if last is not None and out:
+        out[-1] = last
+    return out
+
+
+def on_route(st: PathsState, req: RouteRequest) -> RouteReply:
+    t0 = time.perf_counter()
+    o = st.fmap.to_local(req.origin.lon, req.origin.lat)
+    d = st.fmap.to_local(req.dest.lon, req.dest.lat)
+    try:
+        r = plan_route(st.cmodel, o, d, req.planner, req.battery_pct, req.seed)
+    except InputError as e:
+        return RouteReply(req_id=req.req_id, ok=False, planner=req.planner, reason=str(e))
+    wall = time.perf_counter() - t0
+    if isinstance(r, NoRoute):
+        return RouteReply(
+            req_id=req.req_id, ok=False, planner=r.planner or req.planner, reason=r.reason, wall_time_s=wall
+        )
+    return RouteReply(
+        req_id=req.req_id,
+        ok=True,
+        planner=r.planner,
+        waypoints=_geo(st.fmap, r.points, req.origin, req.dest),
+        length_m=r.length_m,
+        wall_time_s=wall,
+    )
+
+
+def on_coverage(st: PathsState, req: CoverageRequest) -> CoverageReply:
+    base = {"req_id": req.req_id, "region": req.region, "task": req.task}
+    try:
+        r = coverage(st.fmap, req.region, req.task, st.profile, st.cmodel)
+    except InputError as e:
+        return CoverageReply(ok=False, reason=str(e), **base)
+    if isinstance(r, NoRoute):
+        return CoverageReply(ok=False, reason=r.reason, **base)
+    return CoverageReply(ok=True, waypoints=_geo(st.fmap, r.points), length_m=r.length_m, **base)
+
+
+def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
+    t0 = time.perf_counter()
+    known = set(st.fmap.names())
+    unknown = [n for n in req.names if n not in known]
+    if unknown:
+        return DistanceReply(req_id=req.req_id, ok=False, reason=f"unknown location(s): {', '.join(unknown)}")
+    extra = {f"here_{i}": st.fmap.to_local(p.lon, p.lat) for i, p in enumerate(req.extra)}
+    if extra:
+        dists, costs = distance_table_with(st.fmap, st.profile, extra, st.cmodel.margin_m)
+    else:
+        dists, costs = distance_table(st.fmap, st.profile, st.cmodel.margin_m)
+    if req.names:
+        keep = set(req.names) | set(extra)
+        dists = [x for x in dists if x.a in keep and x.b in keep]
+        costs = [c for c in costs if c.region in keep]
+    return DistanceReply(
+        req_id=req.req_id, ok=True, distances=dists, coverage=costs, wall_time_s=time.perf_counter() - t0
+    )
+
+
+def step(st: PathsState, topic_name: str, msg: Any, now: float) -> tuple[PathsState, Out]:
+    if topic_name != REQUEST_TOPIC:
+        return st, []
+    handlers: dict[type, Callable[[PathsState, Any], msgspec.Struct]] = {
+        RouteRequest: on_route,
+        CoverageRequest: on_coverage,
+        DistanceRequest: on_distances,
+    }
+    h = handlers.get(type(msg))
+    if h is None:
+        return st, []
+    reply = h(st, msg)
+    return replace(st, answered=st.answered + 1), [(REPLY_TOPIC, reply)]
+
+
+def make_core(
+    fmap: FarmMap, profile: DroneProfile, seed: int = 0, margin_m: float = 10.0
+) -> tuple[Callable[[PathsState, str, Any, float], tuple[PathsState, Out]], PathsState]:
+    """The step function and its initial state; the collision model and graph are built here."""
+    cm = collision_model(fmap, margin_m)
+    from harpia.services.paths.visgraph import graph_for
+
+    graph_for(cm)  # build the graph before the first request, not during it
+    return step, PathsState(fmap=fmap, profile=profile, cmodel=cm, seed=seed)
+
+
+__all__ = ["PathsState", "Route", "make_core", "plan_route", "step"]

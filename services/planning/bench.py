@@ -1,0 +1,166 @@
+"""Planner benchmark: plan time and makespan per engine on the shipped farm and campus maps.
+
+    python -m harpia.services.planning.bench [--out docs/bench/planning.md] [--tamer-cap S]
+        [--kairos-cap S] [--no-external] [--repeats N]
+
+Goals are chosen reproducibly among the goals *feasible* at each health (the feasibility
+pre-check: from the best base with a full battery the drone can fly there, do it and reach
+the nearest base with the reserve): the candidate list is every take_image and pulverize goal
+of the map (agent A on odd-numbered regions, B on even), in map order, filtered, then
+`numpy.random.default_rng(1000 * n + round(100 * health))` picks n of them. A cell with fewer
+feasible goals than n is reported as such. The fast engine runs every cell (median of
+--repeats runs); TAMER (hard cap) and Kairos anytime run a shorter grid, side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from harpia.schemas.drone import DroneProfile
+from harpia.schemas.geo import resolve_map
+from harpia.schemas.goals import Goal, MissionSpec
+from harpia.schemas.planning import Plan, PlanningProblem
+from harpia.services.paths.table import distance_table
+from harpia.services.planning.feasibility import need_pct
+from harpia.services.planning.portfolio import solve
+from harpia.services.planning.problem import goal_task, instance, problem_from_mission
+
+MAPS = ("farm", "campus")
+GOALS = (2, 4, 6, 8, 12)
+HEALTHS = (1.0, 0.7, 0.5, 0.3)
+
+
+@dataclass
+class Cell:
+    map_name: str
+    n: int
+    health: float
+    engine: str
+    ok: bool
+    makespan_s: float
+    plan_s: float
+    note: str = ""
+
+
+def problem_for(map_name: str, n: int, health: float) -> tuple[PlanningProblem | None, int]:
+    """The cell's problem (None when fewer than n goals are feasible) and the feasible count."""
+    fmap = resolve_map(map_name)
+    prof = DroneProfile()
+    dists, cov = distance_table(fmap, prof)
+    base = sorted(fmap.bases)[0]
+    cands: list[Goal] = []
+    for i, r in enumerate(fmap.regions):
+        cands.append(Goal(action="take_image", region=r))
+        cands.append(Goal(action="pulverize", region=r, agent="A" if i % 2 == 0 else "B"))
+    probe = problem_from_mission(
+        fmap, prof, MissionSpec(name="probe", start=base, end=base, goals=cands), health, dists, cov
+    )
+    inst = instance(probe)
+    feasible = [g for g in cands if need_pct(inst, goal_task(g, prof))[0] <= 100.0]
+    if len(feasible) < n:
+        return None, len(feasible)
+    rng = np.random.default_rng(1000 * n + round(100 * health))
+    pick = sorted(int(k) for k in rng.choice(len(feasible), size=n, replace=False))
+    goals = [feasible[k] for k in pick]
+    bases = sorted(fmap.bases)
+    end = bases[int(rng.integers(len(bases)))]
+    spec = MissionSpec(name=f"bench-{map_name}-{n}-{health}", start=base, end=end, goals=goals)
+    return problem_from_mission(fmap, prof, spec, health, dists, cov), len(feasible)
+
+
+def run(p: PlanningProblem, engine: str, cap: float, repeats: int = 1) -> tuple[bool, float, float, str]:
+    times: list[float] = []
+    r = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = solve(p, engine, cap)
+        times.append(time.perf_counter() - t0)
+    assert r is not None
+    if isinstance(r, Plan):
+        return True, r.makespan_s, statistics.median(times), r.planner
+    return False, 0.0, statistics.median(times), f"{r.kind}: {r.reason}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m harpia.services.planning.bench")
+    ap.add_argument("--out", default="docs/bench/planning.md")
+    ap.add_argument("--tamer-cap", type=float, default=20.0)
+    ap.add_argument("--kairos-cap", type=float, default=30.0)
+    ap.add_argument("--no-external", action="store_true", help="fast engine only")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    cells: list[Cell] = []
+    feas: dict[tuple[str, float], int] = {}
+    for m in MAPS:
+        for h in HEALTHS:
+            for n in GOALS:
+                p, k = problem_for(m, n, h)
+                feas[m, h] = k
+                if p is None:
+                    continue
+                engines = [("fast", 30.0, args.repeats)]
+                if not args.no_external and n <= 4 and h in (1.0, 0.5):
+                    engines.append(("tamer", args.tamer_cap, 1))
+                if not args.no_external and n <= 6 and h == 1.0:
+                    engines.append(("kairos", args.kairos_cap, 1))
+                for e, cap, reps in engines:
+                    ok, span, wall, note = run(p, e, cap, reps)
+                    cells.append(Cell(m, n, h, e, ok, span, wall, note))
+                    print(f"{m} n={n} h={h} {e}: ok={ok} makespan={span:.1f} s plan={wall:.3f} s {note}",
+                          file=sys.stderr, flush=True)
+    write(args, cells, feas)
+    return 0
+
+
+def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, float], int]) -> None:
+    cmd = "python -m harpia.services.planning.bench" + (" --no-external" if args.no_external else "")
+    lines = [
+        "# Task planning benchmark",
+        "",
+        f"Reproduce: `{cmd}` (tamer cap {args.tamer_cap:g} s, kairos anytime {args.kairos_cap:g} s, "
+        f"fast = median of {args.repeats} runs). Machine: 2 shared cores; every engine ran in the same run.",
+        "",
+        "Plan time is wall time of `portfolio.solve` (problem reduction, search, exact re-timing, UP model build and "
+        "validation; TAMER/Kairos include their subprocess start, ~1 s). Every plan listed was accepted by "
+        "unified-planning's TimeTriggeredPlanValidator.",
+        "",
+        "Goals: chosen reproducibly among those feasible at each health (see the module docstring); "
+        "feasible goals per map and health (of 2 per region): "
+        + ", ".join(f"{m} h={h}: {k}" for (m, h), k in sorted(feas.items())),
+        "",
+        "| map | goals | health | engine | plan | makespan (s) | plan time (s) | vs best makespan |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    best: dict[tuple[str, int, float], float] = {}
+    for c in cells:
+        if c.ok:
+            k = (c.map_name, c.n, c.health)
+            best[k] = min(best.get(k, c.makespan_s), c.makespan_s)
+    for c in cells:
+        b = best.get((c.map_name, c.n, c.health))
+        ratio = f"{c.makespan_s / b:.3f}" if c.ok and b else "-"
+        plan = "valid" if c.ok else c.note.replace("|", "/")
+        lines.append(
+            f"| {c.map_name} | {c.n} | {c.health} | {c.engine} | {plan} | "
+            f"{c.makespan_s:.1f} | {c.plan_s:.3f} | {ratio} |"
+            if c.ok
+            else f"| {c.map_name} | {c.n} | {c.health} | {c.engine} | {plan} | - | {c.plan_s:.3f} | - |"
+        )
+    lines += ["", "## Fast engine: median plan time by goal count", "", "| goals | median (s) | max (s) | cells |",
+              "|---|---|---|---|"]
+    for n in GOALS:
+        ts = [c.plan_s for c in cells if c.engine == "fast" and c.n == n and c.ok]
+        if ts:
+            lines.append(f"| {n} | {statistics.median(ts):.3f} | {max(ts):.3f} | {len(ts)} |")
+    with open(args.out, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines) + "\n")
+    print(f"wrote {args.out}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""The planning service's pure core: a PlanningProblem in, a Plan or a PlanFailure out.
+
+It remembers the previous plan's action sequence: a replan that yields the same sequence is
+published with same_as_previous=True (the mission manager stops after two of those instead of
+looping). Ids derive from problem_id; wall time enters only Plan.wall_plan_time_s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import msgspec
+from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
+from harpia.services.mesh.runner import Out, StepFn
+from harpia.services.planning.portfolio import solve
+
+
+@dataclass(frozen=True)
+class PlanningState:
+    time_cap_s: float = 30.0
+    engine: str = ""  # "" = each problem's own engine field
+    previous: tuple[tuple[str, tuple[str, ...]], ...] | None = None
+    plans: int = 0
+    failures: int = 0
+
+
+def signature(plan: Plan) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    return tuple((a.name, tuple(a.args)) for a in plan.actions)
+
+
+def step(state: PlanningState, topic_name: str, msg: object, now: float) -> tuple[PlanningState, Out]:
+    if topic_name != "planning/problem" or not isinstance(msg, PlanningProblem):
+        return state, []
+    reply = solve(msg, state.engine or msg.engine, state.time_cap_s)
+    if isinstance(reply, PlanFailure):
+        out = msgspec.structs.replace(reply, uav=msg.uav, t=now)
+        return replace(state, failures=state.failures + 1), [("planning/plan", out)]
+    sig = signature(reply)
+    plan = msgspec.structs.replace(reply, uav=msg.uav, t=now, same_as_previous=sig == state.previous)
+    return replace(state, previous=sig, plans=state.plans + 1), [("planning/plan", plan)]
+
+
+def make_core(time_cap_s: float = 30.0, engine: str = "") -> tuple[StepFn[PlanningState], PlanningState]:
+    """(step, initial state); engine forces one engine for every problem ("" = the problem's)."""
+    return step, PlanningState(time_cap_s=time_cap_s, engine=engine)

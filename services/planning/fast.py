@@ -1,0 +1,420 @@
+"""The fast engine: a search specialised to this domain, over goal order and base stops.
+
+A node is the drone's state (location, landed, battery, tank agent and loads, camera, goals
+left) after a *macro*: fly to a goal's region (directly, or through a base where it recharges,
+refills and/or cleans the camera) and achieve the goal there; the last macro lands at
+mission.end (through a recharge stop if need be). Every primitive step applies exactly the
+conditions and effects of the PDDL model (model.py), so a plan found here is a plan of the
+model; validate.py checks it with unified-planning's validator anyway.
+
+Search: A* with an admissible bound (task times + the cheapest way into every region left +
+the landing at the end + the recharge, refill and clean time the rest needs at least) and
+Pareto pruning on (time, battery) per discrete state: exact within the macro space. Beyond a
+node budget it returns the best plan of a beam search run first (anytime). Budgets count
+nodes, not seconds, so that the same problem always gives the same plan (replay).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from harpia.services.planning.problem import Instance, Task
+
+EPS = 1e-7  # % of battery kept beyond each margin, so exact re-timing never fails a condition
+
+
+@dataclass(frozen=True)
+class Step:
+    name: str
+    args: tuple[str, ...]
+    duration_s: float
+    battery_before: float
+    battery_after: float
+
+
+@dataclass(frozen=True)
+class FastResult:
+    steps: tuple[Step, ...]
+    makespan_s: float
+    optimal: bool  # True when A* finished within its budget: exact in the macro space
+    expanded: int
+    bound_s: float  # a lower bound on the makespan of any plan in the macro space
+
+
+class S(NamedTuple):
+    """A search state (time is kept beside it, in the node)."""
+
+    loc: str
+    landed: bool
+    battery: float
+    agent: str
+    loads: int
+    clean: bool
+    left: frozenset[int]
+
+
+Op = tuple[str, ...]  # ("go_to", r) ("go_to_base", b) ("task", k) ("recharge",) ("refill", a) ("clean",)
+Succ = tuple[S, float, tuple[Op, ...]]
+
+
+@dataclass(order=True)
+class _Node:
+    f: float
+    tie: float
+    g: float = field(compare=False)
+    s: S = field(compare=False)
+    parent: _Node | None = field(compare=False, default=None)
+    ops: tuple[Op, ...] = field(compare=False, default=())
+
+
+class Domain:
+    """Primitive steps of the model on S: (new state, duration) or None when not applicable."""
+
+    def __init__(self, inst: Instance) -> None:
+        self.i = inst
+        self.v = inst.speed
+        self.rate = inst.discharge
+        self.climb = inst.climb_s
+        self.cap = inst.tank_capacity
+        self.tasks = inst.tasks
+        regions = sorted({t.region for t in inst.tasks})
+        names = sorted({*inst.bases, *regions, inst.start})
+        self.t: dict[tuple[str, str], float] = {}  # flight time at cruise, without climbs
+        for a in names:
+            for b in names:
+                d = inst.d(a, b)
+                if d is not None:
+                    self.t[a, b] = d / self.v
+        # Battery (%) a region costs to leave for its nearest base, landing included.
+        self.home: dict[str, float] = {}
+        for r in names:
+            bd = inst.base_distance(r)
+            if bd is not None:
+                self.home[r] = self.rate * (bd / self.v + self.climb)
+        self.task_s = [inst.task_s(t) for t in inst.tasks]
+        self.in_min: dict[str, float] = {}
+        for r in regions:
+            ds = [self.t[x, r] for x in names if x != r and (x, r) in self.t]
+            self.in_min[r] = min(ds) if ds else math.inf
+        ds = [self.t[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.t]
+        self.end_in = (min(ds) if ds else math.inf) + self.climb
+        self._hcache: dict[frozenset[int], tuple[float, float, int, frozenset[str], bool, frozenset[str]]] = {}
+
+    def go_to(self, s: S, r: str) -> tuple[S, float] | None:
+        tt = self.t.get((s.loc, r))
+        home = self.home.get(r)
+        if tt is None or home is None or s.loc == r:
+            return None
+        dur = tt + (self.climb if s.landed else 0.0)
+        after = s.battery - self.rate * dur
+        if after < self.i.region_margin + EPS or after - home < self.i.reserve + EPS:
+            return None
+        return S(r, False, after, s.agent, s.loads, s.clean, s.left), dur
+
+    def go_to_base(self, s: S, b: str) -> tuple[S, float] | None:
+        tt = self.t.get((s.loc, b))
+        if tt is None:
+            return None
+        dur = tt + (self.climb if s.landed else 0.0) + self.climb
+        after = s.battery - self.rate * dur
+        if after < self.i.base_margin + EPS:
+            return None
+        return S(b, True, after, s.agent, s.loads, s.clean, s.left), dur
+
+    def task(self, s: S, k: int) -> tuple[S, float] | None:
+        t = self.tasks[k]
+        if s.loc != t.region or s.landed:
+            return None
+        dur = self.task_s[k]
+        after = s.battery - self.rate * dur
+        if after - self.home[t.region] < self.i.reserve + EPS:
+            return None
+        if t.kind == "take_image":
+            if not s.clean:
+                return None
+            return S(s.loc, False, after, s.agent, s.loads, True, s.left - {k}), dur
+        if s.loads < 1 or s.agent != t.agent:
+            return None
+        return S(s.loc, False, after, s.agent, s.loads - 1, False, s.left - {k}), dur
+
+    def recharge(self, s: S) -> tuple[S, float] | None:
+        if not s.landed or s.loc not in self.i.bases or s.battery >= 100.0:
+            return None
+        return S(s.loc, True, 100.0, s.agent, s.loads, s.clean, s.left), (100.0 - s.battery) / self.i.recharge
+
+    def refill(self, s: S, agent: str) -> tuple[S, float] | None:
+        if not s.landed or s.loc not in self.i.bases:
+            return None
+        return S(s.loc, True, s.battery, agent, self.cap, s.clean, s.left), self.i.refill_s
+
+    def clean(self, s: S) -> tuple[S, float] | None:
+        if s.clean or not s.landed or s.loc not in self.i.bases:
+            return None
+        return S(s.loc, True, s.battery, s.agent, s.loads, True, s.left), self.i.clean_s
+
+    def apply(self, s: S, op: Op) -> tuple[S, float] | None:
+        name = op[0]
+        if name == "go_to":
+            return self.go_to(s, op[1])
+        if name == "go_to_base":
+            return self.go_to_base(s, op[1])
+        if name == "task":
+            return self.task(s, int(op[1]))
+        if name == "recharge":
+            return self.recharge(s)
+        if name == "refill":
+            return self.refill(s, op[1])
+        return self.clean(s)
+
+    # -- the bound ---------------------------------------------------------------------------
+
+    def _left_info(self, left: frozenset[int]) -> tuple[float, float, int, frozenset[str], bool, frozenset[str]]:
+        c = self._hcache.get(left)
+        if c is None:
+            tasks = [self.tasks[k] for k in left]
+            regions = frozenset(t.region for t in tasks)
+            work = sum(self.task_s[k] for k in left)
+            travel = sum(self.in_min[r] for r in regions)
+            sprays = [t.agent for t in tasks if t.kind == "pulverize_region"]
+            images = any(t.kind == "take_image" for t in tasks)
+            c = self._hcache[left] = (work, travel, len(sprays), frozenset(sprays), images, regions)
+        return c
+
+    def h(self, s: S) -> float:
+        """Admissible: no plan from s lands at the end sooner."""
+        if not s.left:
+            if s.loc == self.i.end and s.landed:
+                return 0.0
+            tt = self.t.get((s.loc, self.i.end))
+            return float(tt + self.climb * (2 if s.landed else 1)) if tt is not None else math.inf
+        work, travel, n_spray, need, images, regions = self._left_info(s.left)
+        if s.loc in regions and not s.landed:
+            travel -= self.in_min[s.loc]
+        fly = work + travel + self.end_in + (self.climb if s.landed else 0.0)
+        # Energy the rest needs beyond what the battery holds above the landing margin.
+        extra = max(0.0, self.rate * fly - (s.battery - self.i.base_margin)) / self.i.recharge
+        if n_spray:
+            usable = s.loads if s.agent in need else 0
+            by_agents = len(need) - (1 if s.loads > 0 and s.agent in need else 0)
+            by_loads = math.ceil(max(0, n_spray - usable) / self.cap)
+            extra += max(by_agents, by_loads) * self.i.refill_s
+        if images and not s.clean:
+            extra += self.i.clean_s
+        return float(fly + extra)
+
+    # -- macros --------------------------------------------------------------------------------
+
+    def _stops(self, s: S, t: Task) -> list[tuple[Op, ...]]:
+        """Option sets for a base stop before task t (recharge, refill agent, clean)."""
+        refills: list[str | None] = [None]
+        if t.kind == "pulverize_region":
+            if s.agent != t.agent or s.loads == 0:
+                refills = [t.agent]
+            elif s.loads < self.cap:
+                refills = [None, t.agent]
+        else:
+            _, _, _, need, _, _ = self._left_info(s.left)
+            refills += [a for a in sorted(need) if not (a == s.agent and s.loads == self.cap)]
+        # Cleaning before spraying is wasted: spraying dirties the camera again.
+        clean = t.kind == "take_image" and not s.clean
+        out: list[tuple[Op, ...]] = []
+        for rc in (False, True) if s.battery < 100.0 else (False,):
+            for rf in refills:
+                opts: tuple[Op, ...] = (("recharge",),) if rc else ()
+                opts += (("refill", rf),) if rf else ()
+                opts += (("clean",),) if clean else ()
+                if opts:
+                    out.append(opts)
+        return out
+
+    def _run(self, s: S, ops: tuple[Op, ...]) -> tuple[S, float] | None:
+        total = 0.0
+        for op in ops:
+            r = self.apply(s, op)
+            if r is None:
+                return None
+            s, d = r
+            total += d
+        return s, total
+
+    def successors(self, s: S, nearest: int = 0) -> list[Succ]:
+        """Every macro from s (nearest > 0: only towards the `nearest` closest goals)."""
+        out: list[Succ] = []
+        if not s.left:
+            self._finish(s, out)
+            return out
+        ks = sorted(s.left)
+        if 0 < nearest < len(ks):
+            ks = sorted(ks, key=lambda k: (self.t.get((s.loc, self.tasks[k].region), math.inf), k))[:nearest]
+        for k in ks:
+            r = self.tasks[k].region
+            if s.loc == r and not s.landed:
+                self._add(s, (("task", str(k)),), out)
+                continue
+            self._add(s, (("go_to", r), ("task", str(k))), out)
+            for b in self.i.bases:
+                pre: tuple[Op, ...] = () if (s.loc == b and s.landed) else (("go_to_base", b),)
+                r0 = self._run(s, pre)
+                if r0 is None:
+                    continue
+                for opts in self._stops(r0[0], self.tasks[k]):
+                    self._add(r0[0], (*opts, ("go_to", r), ("task", str(k))), out, pre, r0[1])
+        return out
+
+    def _add(self, s: S, ops: tuple[Op, ...], out: list[Succ], pre: tuple[Op, ...] = (), pre_s: float = 0.0) -> None:
+        r = self._run(s, ops)
+        if r is not None:
+            out.append((r[0], pre_s + r[1], pre + ops))
+
+    def _finish(self, s: S, out: list[Succ]) -> None:
+        end = self.i.end
+        if s.loc == end and s.landed:
+            return
+        self._add(s, (("go_to_base", end),), out)
+        for b in self.i.bases:
+            if b != end:
+                pre: tuple[Op, ...] = () if (s.loc == b and s.landed) else (("go_to_base", b),)
+                self._add(s, (*pre, ("recharge",), ("go_to_base", end)), out)
+
+
+def _key(s: S) -> tuple[str, bool, str, int, bool, frozenset[int]]:
+    return (s.loc, s.landed, s.agent, s.loads, s.clean, s.left)
+
+
+def _done(dom: Domain, s: S) -> bool:
+    return not s.left and s.loc == dom.i.end and s.landed
+
+
+class _Fronts:
+    """Per discrete state, the Pareto front of (time, battery) reached so far."""
+
+    def __init__(self) -> None:
+        self.f: dict[tuple[str, bool, str, int, bool, frozenset[int]], list[tuple[float, float]]] = {}
+
+    def admit(self, s: S, g: float) -> bool:
+        front = self.f.setdefault(_key(s), [])
+        b = s.battery
+        for g0, b0 in front:
+            if g0 <= g + 1e-9 and b0 >= b - 1e-9:
+                return False
+        front[:] = [(g0, b0) for g0, b0 in front if not (g <= g0 + 1e-9 and b >= b0 - 1e-9)]
+        front.append((g, b))
+        return True
+
+
+def replay(dom: Domain, start: S, ops: list[Op]) -> tuple[Step, ...]:
+    """The model's actions (names, args, durations, battery) along a list of ops."""
+    steps: list[Step] = []
+    s = start
+    for op in ops:
+        r = dom.apply(s, op)
+        assert r is not None, f"replay: {op} not applicable"
+        s2, dur = r
+        name, args = {
+            "go_to": ("go_to", (s.loc, op[-1])),
+            "go_to_base": ("go_to_base", (s.loc, op[-1])),
+            "recharge": ("recharge_battery", (s.loc,)),
+            "refill": ("recharge_input", (s.loc, op[-1])),
+            "clean": ("clean_camera", (s.loc,)),
+        }.get(op[0], ("", ()))
+        if op[0] == "task":
+            t = dom.tasks[int(op[1])]
+            name, args = (t.kind, (t.region,) if t.kind == "take_image" else (t.region, t.agent))
+        steps.append(Step(name, args, dur, s.battery, s2.battery))
+        s = s2
+    return tuple(steps)
+
+
+def _ops(n: _Node) -> list[Op]:
+    parts: list[tuple[Op, ...]] = []
+    cur: _Node | None = n
+    while cur is not None:
+        parts.append(cur.ops)
+        cur = cur.parent
+    return [op for p in reversed(parts) for op in p]
+
+
+def initial_state(inst: Instance) -> S:
+    return S(
+        inst.start,
+        inst.landed0,
+        inst.battery0,
+        inst.agent0,
+        inst.loads0,
+        inst.clean0,
+        frozenset(range(len(inst.tasks))),
+    )
+
+
+def beam(dom: Domain, start: S, width: int, nearest: int = 0) -> _Node | None:
+    """Layer by layer (one goal per layer), keeping the `width` best by g + h."""
+    layer = [_Node(dom.h(start), 0.0, 0.0, start)]
+    for _ in range(len(start.left) + 1):
+        nxt: list[_Node] = []
+        fronts = _Fronts()
+        for n in layer:
+            if _done(dom, n.s):
+                nxt.append(n)
+                continue
+            for s2, dur, ops in dom.successors(n.s, nearest):
+                g2 = n.g + dur
+                if fronts.admit(s2, g2):
+                    nxt.append(_Node(g2 + dom.h(s2), -g2, g2, s2, n, ops))
+        if not nxt:
+            return None
+        nxt.sort()
+        layer = nxt[:width]
+    done = [n for n in layer if _done(dom, n.s)]
+    return min(done, key=lambda n: n.g) if done else None
+
+
+def solve(
+    inst: Instance, max_successors: int = 60_000, beam_width: int = 6, exact_up_to: int = 8, nearest: int = 5
+) -> FastResult | None:
+    """The best plan found, or None when the macro space holds none.
+
+    max_successors bounds the A* work (successors generated; ~5 us each here): 120k is
+    about 0.6 s, in which A* proves the optimum up to ~8 goals."""
+    dom = Domain(inst)
+    start = initial_state(inst)
+    # Beyond exact_up_to goals, search only towards the nearest goals, with wider beams.
+    near = 0 if len(inst.tasks) <= exact_up_to else nearest
+    best = None
+    for w in (beam_width,) if not near else (beam_width, 4 * beam_width):
+        cand = beam(dom, start, w, near)
+        if cand is not None and (best is None or cand.g < best.g):
+            best = cand
+    ub = best.g if best is not None else math.inf
+    openl = [_Node(dom.h(start), 0.0, 0.0, start)]
+    fronts = _Fronts()
+    expanded = generated = 0
+    exhausted = True
+    bound = openl[0].f
+    while openl:
+        n = heapq.heappop(openl)
+        bound = min(n.f, ub)
+        if n.f >= ub - 1e-9:
+            break  # nothing left can beat the incumbent: it is optimal
+        if _done(dom, n.s):
+            best, ub = n, n.g
+            break
+        if generated >= max_successors:
+            exhausted = False
+            break
+        expanded += 1
+        succ = dom.successors(n.s, near)
+        generated += len(succ)
+        for s2, dur, ops in succ:
+            g2 = n.g + dur
+            f2 = g2 + dom.h(s2)
+            # Ties: deeper first (larger g), which reaches a goal state sooner.
+            if f2 < ub - 1e-9 and fronts.admit(s2, g2):
+                heapq.heappush(openl, _Node(f2, -g2, g2, s2, n, ops))
+    if best is None:
+        return None
+    steps = replay(dom, start, _ops(best))
+    optimal = exhausted and not near
+    return FastResult(steps, best.g, optimal, expanded, best.g if optimal else bound)

@@ -1,0 +1,181 @@
+"""From a mission (or a PlanningProblem) to the numbers every engine plans with.
+
+`problem_from_mission` builds the initial PlanningProblem (the goal manager calls it too);
+`instance` turns any PlanningProblem into an `Instance`: the goals still to achieve, the
+route lengths and the drone's physics, checked once, so that the UP model (model.py), the fast
+engine (fast.py) and the feasibility pre-check (feasibility.py) all read the same values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from harpia.schemas.drone import DroneProfile
+from harpia.schemas.errors import InputError
+from harpia.schemas.geo import FarmMap
+from harpia.schemas.goals import Goal, MissionSpec
+from harpia.schemas.planning import Distance, DroneState, PlanningProblem, RegionCost
+
+HERE = "here"
+TaskKind = Literal["take_image", "pulverize_region"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One goal to plan: image a region, or spray it with an agent."""
+
+    kind: TaskKind
+    region: str
+    agent: str = ""
+
+
+@dataclass(frozen=True)
+class Instance:
+    """A PlanningProblem reduced to what the engines need (all lengths in m, times in s)."""
+
+    problem: PlanningProblem
+    start: str
+    end: str
+    bases: tuple[str, ...]
+    regions: tuple[str, ...]
+    agents: tuple[str, ...]
+    tasks: tuple[Task, ...]
+    dist: dict[tuple[str, str], float]
+    survey_m: dict[str, float]
+    spray_m: dict[str, float]
+    speed: float
+    discharge: float  # %/s, effective
+    recharge: float  # %/s
+    climb_s: float  # transit altitude / climb speed: the take-off and the landing each
+    refill_s: float
+    clean_s: float
+    tank_capacity: int
+    region_margin: float
+    base_margin: float
+    reserve: float
+    battery0: float
+    landed0: bool
+    agent0: str
+    loads0: int
+    clean0: bool
+
+    def d(self, a: str, b: str) -> float | None:
+        """Route length a -> b, None when the paths service gave none (unreachable)."""
+        if a == b:
+            return 0.0
+        return self.dist.get((a, b))
+
+    def base_distance(self, loc: str) -> float | None:
+        """Route length from `loc` to its nearest base."""
+        ds = [x for b in self.bases if (x := self.d(loc, b)) is not None]
+        return min(ds) if ds else None
+
+    def task_s(self, t: Task) -> float:
+        length = self.survey_m[t.region] if t.kind == "take_image" else self.spray_m[t.region]
+        return length / self.speed
+
+
+def goal_task(g: Goal, profile: DroneProfile) -> Task:
+    if g.action == "take_image":
+        return Task("take_image", g.region)
+    return Task("pulverize_region", g.region, g.agent or profile.tank.agents[0])
+
+
+def remaining_tasks(p: PlanningProblem) -> tuple[Task, ...]:
+    """mission.goals minus achieved, in mission order, without duplicates."""
+    done = {goal_task(g, p.profile) for g in p.achieved}
+    out: list[Task] = []
+    for g in p.mission.goals:
+        t = goal_task(g, p.profile)
+        if t not in done and t not in out:
+            out.append(t)
+    return tuple(out)
+
+
+def instance(p: PlanningProblem) -> Instance:
+    """Check a PlanningProblem and reduce it; InputError names the field at fault."""
+    cov = {c.region: c for c in p.coverage}
+    dist: dict[tuple[str, str], float] = {}
+    names: set[str] = set()
+    for row in p.distances:
+        for key in ((row.a, row.b), (row.b, row.a)):
+            # Keep the shorter of two rows for one pair: both are valid routes.
+            dist[key] = min(row.m, dist.get(key, row.m))
+        names.update((row.a, row.b))
+    bases = tuple(sorted(p.bases)) if p.bases else tuple(sorted(n for n in names if n not in cov and n != HERE))
+    start = p.state.at or HERE
+    if start == HERE and not any(HERE in k for k in dist):
+        raise InputError(f"problem {p.problem_id}: state.at is empty but distances hold no row for {HERE!r}")
+    if start != HERE and start not in bases and start not in cov:
+        raise InputError(f"problem {p.problem_id}: state.at: unknown location {start!r}")
+    if p.mission.end not in bases:
+        raise InputError(f"problem {p.problem_id}: mission.end: {p.mission.end!r} is not a base")
+    tasks = remaining_tasks(p)
+    agents = tuple(dict.fromkeys([*p.profile.tank.agents, *(t.agent for t in tasks if t.agent)]))
+    for t in tasks:
+        if t.region not in cov:
+            raise InputError(f"problem {p.problem_id}: coverage: no RegionCost for {t.region!r}")
+        if t.agent and t.agent not in p.profile.tank.agents:
+            raise InputError(f"problem {p.problem_id}: goal {t.region}: unknown agent {t.agent!r}")
+    st = p.state
+    if st.tank_agent and st.tank_agent not in agents:
+        raise InputError(f"problem {p.problem_id}: state.tank_agent: unknown agent {st.tank_agent!r}")
+    prof = p.profile
+    # At a region or "here" the drone is in the air whatever `airborne` says.
+    landed = start in bases and not st.airborne
+    return Instance(
+        problem=p,
+        start=start,
+        end=p.mission.end,
+        bases=bases,
+        regions=tuple(sorted(cov)),
+        agents=agents,
+        tasks=tasks,
+        dist=dist,
+        survey_m={r: c.survey_m for r, c in cov.items()},
+        spray_m={r: c.spray_m for r, c in cov.items()},
+        speed=prof.cruise_speed_mps,
+        discharge=p.discharge_pct_s,
+        recharge=prof.battery.recharge_pct_s,
+        climb_s=prof.transit_alt_m / prof.climb_speed_mps,
+        refill_s=prof.tank.refill_s,
+        clean_s=prof.camera.clean_s,
+        tank_capacity=prof.tank.loads,
+        region_margin=prof.region_margin_pct,
+        base_margin=prof.base_margin_pct,
+        reserve=prof.reserve_pct,
+        battery0=st.battery_pct,
+        landed0=landed,
+        agent0=st.tank_agent if st.tank_loads > 0 else "",
+        loads0=st.tank_loads if st.tank_agent else 0,
+        clean0=st.camera_clean,
+    )
+
+
+def problem_from_mission(
+    fmap: FarmMap,
+    profile: DroneProfile,
+    mission: MissionSpec,
+    health: float,
+    distances: list[Distance],
+    coverage: list[RegionCost],
+    uav: str = "uav1",
+) -> PlanningProblem:
+    """The initial problem: landed at mission.start, battery 100 %, tank empty, camera clean."""
+    if not 0.0 < health <= 1.0:
+        raise InputError(f"health {health}: must be in (0, 1]")
+    lon, lat = fmap.to_wgs84(*fmap.location(mission.start))
+    return PlanningProblem(
+        uav=uav,
+        problem_id=f"{mission.name}-0",
+        map_name=fmap.name,
+        mission=mission,
+        profile=profile,
+        health=health,
+        discharge_pct_s=profile.battery.discharge_pct_s / health,
+        state=DroneState(at=mission.start, lon=lon, lat=lat, battery_pct=100.0),
+        distances=distances,
+        coverage=coverage,
+        bases=sorted(fmap.bases),
+    )

@@ -1,0 +1,34 @@
+"""`python -m harpia.services.planning.service [common options] [--time-cap S] [--engine E]`.
+
+Subscribes to planning/problem and publishes a Plan or a PlanFailure on planning/plan.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.runner import StepFn
+from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.planning.core import make_core
+from harpia.services.planning.portfolio import ENGINES
+
+
+def _extra(ap: ArgParser) -> None:
+    ap.add_argument("--time-cap", type=float, default=30.0, help="hard cap per plan for TAMER/Kairos (s)")
+    ap.add_argument("--engine", choices=["", *ENGINES], default="", help="force one engine (default: the problem's)")
+
+
+def _build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
+    step, state = make_core(time_cap_s=float(ctx.args.time_cap), engine=str(ctx.args.engine))
+    return step, state
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return int(serve(name="planning", inputs=["planning/problem"], build=_build, argv=argv, extra_args=_extra))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

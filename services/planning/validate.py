@@ -1,0 +1,126 @@
+"""Plans as plans of the UP model, re-timed exactly and checked by unified-planning's validator.
+
+An engine hands over a sequence of (action, args), possibly with its own durations. The
+sequence is re-timed with exact rational durations of the model (the same Fractions model.py
+puts in the problem), each action starting SEPARATION_S after the previous one ends (the
+validator applies an action's end effects after any start at the same instant), and the
+engine's durations must agree with the exact ones within DURATION_TOLERANCE_S.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+
+from harpia.schemas.planning import PlanAction
+from harpia.services.planning.model import Model, q
+from harpia.services.planning.problem import Instance
+from unified_planning.engines.plan_validator import TimeTriggeredPlanValidator
+from unified_planning.engines.results import ValidationResultStatus
+from unified_planning.plans import ActionInstance, TimeTriggeredPlan
+
+SEPARATION_S = Fraction(1, 100)
+DURATION_TOLERANCE_S = 1e-3
+
+
+@dataclass(frozen=True)
+class Timed:
+    name: str
+    args: tuple[str, ...]
+    start: Fraction
+    duration: Fraction
+    battery_before: Fraction
+    battery_after: Fraction
+
+
+def _dist(inst: Instance, a: str, b: str) -> Fraction:
+    d = inst.d(a, b)
+    if d is None:
+        raise ValueError(f"no route {a} -> {b}")
+    return Fraction(q(d))
+
+
+def exact_schedule(
+    inst: Instance,
+    seq: Sequence[tuple[str, Sequence[str]]],
+    starts: Sequence[Fraction] | None = None,
+) -> list[Timed]:
+    """Exact durations and battery along `seq` (starts: the engine's, or back to back)."""
+    v, rate, climb = q(inst.speed), q(inst.discharge), q(inst.climb_s)
+    bat = q(inst.battery0)
+    landed = inst.landed0
+    t = Fraction(0)
+    out: list[Timed] = []
+    for i, (name, args) in enumerate(seq):
+        before = bat
+        takeoff = climb if landed else Fraction(0)
+        if name == "go_to":
+            dur = _dist(inst, args[0], args[1]) / v + takeoff
+            bat -= rate * dur
+            landed = False
+        elif name == "go_to_base":
+            dur = _dist(inst, args[0], args[1]) / v + takeoff + climb
+            bat -= rate * dur
+            landed = True
+        elif name == "take_image":
+            dur = q(inst.survey_m[args[0]]) / v
+            bat -= rate * dur
+        elif name == "pulverize_region":
+            dur = q(inst.spray_m[args[0]]) / v
+            bat -= rate * dur
+        elif name == "recharge_battery":
+            dur = (100 - bat) / q(inst.recharge)
+            bat = Fraction(100)
+        elif name == "recharge_input":
+            dur = q(inst.refill_s)
+        elif name == "clean_camera":
+            dur = q(inst.clean_s)
+        else:
+            raise ValueError(f"unknown action {name!r}")
+        start = starts[i] if starts is not None else t
+        out.append(Timed(name, tuple(args), start, dur, before, bat))
+        t = start + dur + SEPARATION_S
+    return out
+
+
+def up_plan(model: Model, sched: Sequence[Timed]) -> TimeTriggeredPlan:
+    timed = [
+        (s.start, ActionInstance(model.actions[s.name], [model.objects[a] for a in s.args]), s.duration) for s in sched
+    ]
+    return TimeTriggeredPlan(timed, model.problem.environment)
+
+
+def check(model: Model, plan: TimeTriggeredPlan) -> tuple[bool, str]:
+    """unified-planning's verdict on a plan: (valid, reason when not)."""
+    res = TimeTriggeredPlanValidator().validate(model.problem, plan)
+    if res.status == ValidationResultStatus.VALID:
+        return True, ""
+    reason = str(res.reason) if res.reason is not None else "invalid"
+    if res.inapplicable_action is not None:
+        reason += f": {res.inapplicable_action}"
+    return False, reason
+
+
+def durations_agree(engine_s: Sequence[float], sched: Sequence[Timed]) -> bool:
+    return len(engine_s) == len(sched) and all(
+        abs(d - float(s.duration)) <= DURATION_TOLERANCE_S for d, s in zip(engine_s, sched, strict=True)
+    )
+
+
+def plan_actions(sched: Sequence[Timed]) -> list[PlanAction]:
+    return [
+        PlanAction(
+            name=s.name,
+            args=list(s.args),
+            start_s=round(float(s.start), 6),
+            duration_s=round(float(s.duration), 6),
+            battery_before_pct=round(float(s.battery_before), 4),
+            battery_after_pct=round(float(s.battery_after), 4),
+        )
+        for s in sched
+    ]
+
+
+def makespan(sched: Sequence[Timed]) -> float:
+    return float(max((s.start + s.duration for s in sched), default=Fraction(0)))

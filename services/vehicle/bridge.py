@@ -1,0 +1,294 @@
+"""The MAVLink bridge: the vehicle service's mesh protocol, flown by a real (or SITL) autopilot.
+
+`python -m harpia.services.vehicle.bridge [common options] --mavlink URL [--mavlink-key HEX]
+[--telemetry-hz H] [--target-system N]`. Same topics, same messages, same order as the simulated
+vehicle service: per command one Telemetry, the CommandAck (rejections by the simulator's own
+checks, on a mirror of the vehicle), then Telemetry at the rate of the vehicle's clock, events,
+a last Telemetry and the CommandDone. Routes become mission uploads + MAV_CMD_MISSION_START;
+take-off, landing and arming are COMMAND_LONGs. The payload (tank, camera) is the bridge's own
+bookkeeping, as on the simulator. `t` is the vehicle's clock (time_boot_ms).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import msgspec
+from harpia.schemas import topics as reg
+from harpia.schemas.errors import HarpiaError
+from harpia.schemas.geo import FarmMap
+from harpia.schemas.mission import LogMessage
+from harpia.schemas.telemetry import FlightMode, GeofenceViolation, VehicleEvent
+from harpia.schemas.vehicle import (
+    Arm,
+    CommandAck,
+    CommandDone,
+    FlyRoute,
+    Hold,
+    Land,
+    Recharge,
+    ReturnToBase,
+    Takeoff,
+)
+from harpia.services.mesh.bus import Bus, DecodeFailure, decode_envelope
+from harpia.services.mesh.shell import ServiceContext, common_parser
+from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.services.vehicle.bridge_link import VehicleLink
+from harpia.services.vehicle.commands import plan
+from harpia.services.vehicle.core import COMMAND, REPLY, TELEMETRY
+from harpia.services.vehicle.mavlink_link import SPRAY_SERVO, mav, open_link, parse_key
+from harpia.services.vehicle.sim import Ground, Result, Sim, make_sim
+from harpia.services.vehicle.wind import WindConfig
+
+LINK_GIVE_UP_S = 30.0  # wall seconds without the vehicle before a command fails
+MIN_WAIT_WALL_S = 5.0  # a timeout on the vehicle's clock also needs this much wall time (fast SITL)
+REL = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+Item = tuple[int, int, tuple[float, float, float, float], float, float, float]
+
+
+class Bridge:
+    def __init__(self, bus: Bus, link: VehicleLink, mirror: Sim, telemetry_hz: float) -> None:
+        self.bus, self.link, self.mirror = bus, link, mirror
+        self.period = 1.0 / telemetry_hz
+        self.next_tel = 0.0
+        self.seq: dict[str, int] = {}
+        self.mode: FlightMode = "landed"
+        self.link_was_up = False
+        link.on_status = self.status
+
+    # ---- publishing ----
+
+    def publish(self, topic: str, msg: msgspec.Struct) -> None:
+        n = self.seq.get(topic, 0)
+        self.seq[topic] = n + 1
+        stamped = msgspec.structs.replace(msg, t=self.link.t, seq=n, uav=self.bus.uav)
+        self.bus.publish(reg.topic(topic), stamped)
+
+    def log(self, level: str, text: str) -> None:
+        self.publish("log", LogMessage(level=level, service="vehicle", text=text))
+        print(f"[vehicle-bridge] {level}: {text}", file=sys.stderr, flush=True)
+
+    def telemetry(self) -> None:
+        tel = self.mirror.telemetry()
+        volts = self.link.sys_mv / 1000.0 if self.link.sys_mv > 0 else tel.voltage_v
+        mode: FlightMode = self.mode if self.mirror.airborne else "landed"
+        self.publish(TELEMETRY, msgspec.structs.replace(tel, mode=mode, voltage_v=volts, wind_east_mps=0.0,
+                                                        wind_north_mps=0.0))
+
+    def status(self, text: str) -> None:
+        """STATUSTEXT from the vehicle -> events (the Harpia sim prefixes the event's kind)."""
+        kind = text.split(":", 1)[0]
+        if text.startswith("geofence violation: "):
+            s = self.mirror
+            lon, lat = s.fmap.to_wgs84(s.body.px, s.body.py)
+            self.publish(TELEMETRY, GeofenceViolation(lon=lon, lat=lat, zone=text.split(": ", 1)[1]))
+        elif kind in ("fault", "failsafe", "low_battery", "landed"):
+            self.publish(TELEMETRY, VehicleEvent(kind=kind, text=text.split(": ", 1)[-1]))
+        else:
+            self.publish(TELEMETRY, VehicleEvent(kind="info", text=text))
+
+    def pump(self, timeout: float) -> None:
+        self.link.pump(timeout)
+        up = self.link.up()
+        if up != self.link_was_up:
+            self.link_was_up = up
+            self.publish(TELEMETRY, VehicleEvent(kind="link_restored" if up else "link_lost",
+                                                 text="MAVLink " + ("up" if up else "silent")))
+        if up and self.link.positions and self.link.t >= self.next_tel:
+            self.telemetry()
+            self.next_tel = self.link.t + self.period
+
+    # ---- commands ----
+
+    def wait(self, done: Callable[[], bool], vehicle_s: float, what: str) -> Result:
+        """Pump until `done()`; fails after `vehicle_s` of the vehicle's clock or a dead link."""
+        import time
+
+        t_end = self.link.t + vehicle_s
+        wall_min = time.monotonic() + MIN_WAIT_WALL_S
+        silent_since = None
+        while not done():
+            self.pump(0.01)
+            if self.link.t > t_end and time.monotonic() > wall_min:
+                return (False, f"timeout: {what} not done after {vehicle_s:.0f} s")
+            if not self.link.up():
+                silent_since = silent_since or time.monotonic()
+                if time.monotonic() - silent_since > LINK_GIVE_UP_S:
+                    return (False, f"link lost during {what}")
+            else:
+                silent_since = None
+        return (True, "")
+
+    def execute(self, cmd: Any) -> None:
+        s = self.mirror
+        self.pump(0.0)
+        if self.link.positions:
+            self.telemetry()
+        # The simulator's checks on the mirror; armed/airborne stay what the autopilot reports.
+        armed, airborne = s.armed, s.airborne
+        reason, activity = ("no link to the vehicle", None) if not self.link.up() else plan(s, cmd)
+        s.armed, s.airborne = armed, airborne
+        self.publish(REPLY, CommandAck(cmd_id=cmd.cmd_id, accepted=not reason, reason=reason))
+        if reason:
+            return
+        ok, why = self.fly(cmd, activity)
+        if ok and activity is not None and getattr(activity, "on_done", None) is not None:
+            ok, why = activity.on_done(s)
+        self.pump(0.0)
+        self.telemetry()
+        self.publish(REPLY, CommandDone(cmd_id=cmd.cmd_id, ok=ok, reason=why))
+
+    def fly(self, cmd: Any, activity: Any) -> Result:
+        link, s, p = self.link, self.mirror, self.mirror.profile
+        if isinstance(cmd, Arm):
+            r = link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            if r == mav.MAV_RESULT_ACCEPTED:
+                s.armed = True  # the next heartbeat confirms it
+                return (True, "")
+            if r != -1:
+                return (False, f"the autopilot refused to arm (MAV_RESULT {r})")
+            return self.wait(lambda: s.armed, 10.0, "arming")
+        if isinstance(cmd, Takeoff):
+            self.mode = "takeoff"
+            link.guided()
+            if link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, cmd.alt_m) != mav.MAV_RESULT_ACCEPTED:
+                return (False, "the autopilot refused to take off")
+            res = self.wait(lambda: s.airborne and s.body.pz >= cmd.alt_m - 0.5 and abs(s.body.vz) < 0.5,
+                            3 * cmd.alt_m / p.climb_speed_mps + 60, "take-off")
+            self.mode = "hold"
+            return res
+        if isinstance(cmd, Land):
+            self.mode = "land"
+            if link.command(mav.MAV_CMD_NAV_LAND) != mav.MAV_RESULT_ACCEPTED:
+                return (False, "the autopilot refused to land")
+            return self.wait(lambda: not s.airborne, 3 * s.body.pz / p.climb_speed_mps + 60, "landing")
+        if isinstance(cmd, FlyRoute | ReturnToBase):
+            return self.route(cmd)
+        if isinstance(cmd, Hold):
+            self.mode = "hold" if s.airborne else "landed"
+            t_end = link.t + cmd.duration_s
+            return self.wait(lambda: link.t >= t_end, cmd.duration_s + 30, "hold")
+        if isinstance(cmd, Recharge):
+            target = min(cmd.target_pct, p.battery.capacity_pct)
+            need = max(0.0, target - s.battery_pct) / p.battery.recharge_pct_s
+            return self.wait(lambda: s.battery_pct >= target - 0.5, 3 * need + 60, "recharge")
+        if isinstance(activity, Ground):  # refill, clean: the crew's work at the base, on the vehicle's clock
+            t_end = link.t + activity.left / 10.0
+            return self.wait(lambda: link.t >= t_end, activity.left / 10.0 + 30, type(cmd).__name__)
+        return (True, "")
+
+    def route(self, cmd: FlyRoute | ReturnToBase) -> Result:
+        link, s = self.link, self.mirror
+        items: list[Item] = [(mav.MAV_CMD_DO_CHANGE_SPEED, REL, (1.0, cmd.speed_mps, -1.0, 0.0), 0.0, 0.0, 0.0)]
+        spray = isinstance(cmd, FlyRoute) and cmd.task == "spray"
+        alt = cmd.alt_m if isinstance(cmd, FlyRoute) else max(s.body.pz, 1.0)
+        if spray:
+            items.append((mav.MAV_CMD_DO_SET_SERVO, REL, (float(SPRAY_SERVO), 1900.0, 0.0, 0.0), 0.0, 0.0, 0.0))
+        for w in cmd.waypoints:
+            items.append((mav.MAV_CMD_NAV_WAYPOINT, REL, (0.0, 0.0, 0.0, float("nan")), w.lat, w.lon, alt))
+        if isinstance(cmd, ReturnToBase):
+            blon, blat = s.fmap.to_wgs84(*s.fmap.bases[cmd.base])
+            items.append((mav.MAV_CMD_NAV_LAND, REL, (0.0, 0.0, 0.0, float("nan")), blat, blon, 0.0))
+        last_nav = len(items) - 1
+        if spray:
+            items.append((mav.MAV_CMD_DO_SET_SERVO, REL, (float(SPRAY_SERVO), 1100.0, 0.0, 0.0), 0.0, 0.0, 0.0))
+        err = link.upload(items)
+        if err:
+            return (False, err)
+        link.reached.clear()
+        self.mode = "mission" if isinstance(cmd, FlyRoute) else "rtl"
+        if link.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            link.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)
+        if link.command(mav.MAV_CMD_MISSION_START, 0, 0) != mav.MAV_RESULT_ACCEPTED:
+            return (False, "the autopilot refused to start the mission")
+        b = s.body
+        pts = [s.fmap.to_local(w.lon, w.lat) for w in cmd.waypoints]
+        length = sum(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5
+                     for (x0, y0), (x1, y1) in zip([(b.px, b.py), *pts], pts, strict=False))
+        budget = 3 * length / cmd.speed_mps + 120
+        if isinstance(cmd, ReturnToBase):
+            res = self.wait(lambda: last_nav in link.reached or (not s.airborne and bool(link.reached)),
+                            budget, "return to base")
+            if res[0]:
+                res = self.wait(lambda: not s.airborne, 120, "landing at the base")
+        else:
+            res = self.wait(lambda: last_nav in link.reached, budget, "route")
+        self.mode = "hold"
+        return res
+
+    def run(self, max_seconds: float) -> None:
+        import time
+
+        from harpia.services.mesh.runner import _StopFlag
+
+        stop = _StopFlag()
+        self.bus.subscribe(reg.topic(COMMAND))
+        self.bus.declare_token(f"{self.bus.uav}/vehicle")  # the same name as the simulated vehicle's
+        deadline = time.monotonic() + max_seconds
+        while not stop.set and time.monotonic() < deadline:
+            env = self.bus.recv(0.0)
+            if env is None:
+                self.pump(0.01)
+                continue
+            try:
+                _, cmd = decode_envelope(env)
+            except DecodeFailure as e:
+                self.log("warning", f"malformed message dropped: {e}")
+                continue
+            try:
+                self.execute(cmd)
+            except (OSError, ValueError) as e:  # the link broke mid-command: report, go on
+                self.log("error", f"{type(cmd).__name__}: {e}")
+                self.publish(REPLY, CommandDone(cmd_id=cmd.cmd_id, ok=False, reason=f"bridge error: {e}"))
+
+
+def _mirror(ctx: ServiceContext, start: str | None) -> Sim:
+    fmap: FarmMap = ctx.fmap
+    base = start or next(iter(fmap.bases))
+    return make_sim(fmap, ctx.profile, ctx.health, ctx.seed, base, WindConfig(), [])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common_parser("harpia-vehicle-bridge")
+    ap.add_argument("--mavlink", required=True, help="the autopilot's link, e.g. udpin:0.0.0.0:14550")
+    ap.add_argument("--mavlink-key", default=None, help="64 hex characters: signing key shared with the vehicle")
+    ap.add_argument("--telemetry-hz", type=float, default=1.0, help="telemetry rate on the vehicle's clock")
+    ap.add_argument("--target-system", type=int, default=0, help="vehicle system id (0: the first heard)")
+    ap.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds of silence: link lost")
+    ap.add_argument("--start", default=None, help="(unused by the bridge; accepted for launcher symmetry)")
+    args = ap.parse_args(list(argv) if argv is not None else None)
+    try:
+        ctx = ServiceContext(args)
+        if not 0.05 <= args.link_timeout <= 600.0:
+            raise HarpiaError(f"--link-timeout {args.link_timeout}: must be in [0.05, 600] s")
+        if not 0.0 < args.telemetry_hz <= 50.0:
+            raise HarpiaError(f"--telemetry-hz {args.telemetry_hz}: must be in (0, 50]")
+        mirror = _mirror(ctx, args.start)
+        key = parse_key(args.mavlink_key)  # bad input fails before anything is opened
+        bridge: Bridge | None = None
+
+        def log(level: str, text: str) -> None:
+            if bridge is not None:
+                bridge.log(level, text)
+            else:
+                print(f"[vehicle-bridge] {level}: {text}", file=sys.stderr, flush=True)
+
+        conn = open_link(args.mavlink, 255, mav.MAV_COMP_ID_MISSIONPLANNER, key, log)
+        try:
+            with ZenohBus(uav=ctx.uav, endpoint=args.endpoint) as bus:
+                link = VehicleLink(conn, mirror, log, args.target_system, link_timeout_s=args.link_timeout)
+                bridge = Bridge(bus, link, mirror, args.telemetry_hz)
+                bridge.run(args.max_seconds)
+        finally:
+            conn.close()
+    except HarpiaError as e:
+        print(f"harpia-vehicle-bridge: error: {e}", file=sys.stderr)
+        rc: int = e.exit_code
+        return rc
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,465 @@
+"""The simulator as a MAVLink 2 vehicle: heartbeat, telemetry streams, the command and mission
+microservices. Ticks of the same `Sim` the mesh core uses, paced by the wall clock / speedup.
+
+Supported: HEARTBEAT, SYS_STATUS, BATTERY_STATUS, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE,
+HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT (events); mission upload and
+download with MISSION_ITEM_INT (MISSION_ITEM accepted too), MISSION_CLEAR_ALL, MISSION_SET_CURRENT;
+COMMAND_LONG / COMMAND_INT: COMPONENT_ARM_DISARM, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH,
+MISSION_START, DO_CHANGE_SPEED, DO_REPOSITION (guided go-to), DO_SPRAYER, DO_SET_SERVO (sprayer).
+Mission items: NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_TIME,
+DO_CHANGE_SPEED, DO_SPRAYER, DO_SET_SERVO. Commands for another system id are ignored and logged.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from harpia.schemas.telemetry import GeofenceViolation, VehicleEvent
+from harpia.services.vehicle.dynamics import Reference
+from harpia.services.vehicle.mavlink_link import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader, mav
+from harpia.services.vehicle.sim import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
+
+MODES = ("landed", "takeoff", "hold", "mission", "guided", "rtl", "land", "failsafe")  # custom_mode index
+UPLOAD_RETRY_S = 1.0
+UPLOAD_RETRIES = 5
+NAV_CMDS = (
+    mav.MAV_CMD_NAV_WAYPOINT,
+    mav.MAV_CMD_NAV_TAKEOFF,
+    mav.MAV_CMD_NAV_LAND,
+    mav.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    mav.MAV_CMD_NAV_LOITER_TIME,
+)
+
+
+@dataclass(frozen=True)
+class Item:
+    seq: int
+    frame: int
+    command: int
+    params: tuple[float, float, float, float]
+    lat: float  # degrees
+    lon: float
+    alt: float
+    autocontinue: int = 1
+
+
+@dataclass
+class Upload:
+    count: int
+    src: tuple[int, int]
+    items: list[Item]
+    last_request: float
+    retries: int = 0
+
+
+class MavVehicle:
+    def __init__(self, sim: Sim, conn: Any, log: Log, sysid: int = 1, compid: int = 1, speedup: float = 1.0,
+                 stream_hz: float = 10.0) -> None:
+        self.sim, self.conn, self.log = sim, conn, log
+        self.m = conn.mav
+        self.reader = Reader(conn, log)
+        self.sysid, self.compid = sysid, compid
+        self.speedup, self.stream_hz = speedup, stream_hz
+        self.mission: list[Item] = []
+        self.upload: Upload | None = None
+        self.current = 0
+        self.running = False  # executing the mission
+        self.item_running: int | None = None
+        self.speed = sim.profile.cruise_speed_mps
+        self.spraying = False
+        self.spray_s = 0.0  # simulated seconds spent spraying, reported on events
+        self.home = (sim.body.px, sim.body.py)
+        self.ignored = 0
+
+    # ---- the loop ----
+
+    def run(self, max_seconds: float = math.inf, stop: Any = None) -> None:
+        t0 = time.monotonic()
+        tick0 = self.sim.ticks
+        next_stream = next_beat = t0
+        while (stop is None or not stop.set) and time.monotonic() - t0 < max_seconds:
+            for msg in self.reader.read():
+                self.handle(msg)
+            now = time.monotonic()
+            target = tick0 + int((now - t0) * self.speedup * TICKS_PER_S)
+            n = 0
+            while self.sim.ticks < target and n < 5000:
+                self.step()
+                n += 1
+            if n == 5000:  # the machine cannot keep the pace: slip instead of catching up
+                t0, tick0 = now, self.sim.ticks
+            silent = self.sim.telemetry_blocked()  # an injected telemetry dropout: the link is mute
+            if now >= next_beat:
+                if not silent:
+                    self.heartbeat()
+                next_beat += 1.0
+            if now >= next_stream:
+                if not silent:
+                    self.streams()
+                next_stream = max(next_stream + 1.0 / self.stream_hz, now - 1.0)
+            self.upload_timer(now)
+            self.reader.wait(0.002)
+
+    def step(self) -> None:
+        sim = self.sim
+        if sim.activity is None and sim.airborne:
+            b = sim.body
+            sim.start(Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "hold",
+                          hold_ticks=10**12))
+        res = sim.tick()
+        if self.spraying and sim.airborne:
+            self.spray_s += 1.0 / TICKS_PER_S
+        for _, msg in sim.take():
+            if isinstance(msg, VehicleEvent):
+                sev = mav.MAV_SEVERITY_CRITICAL if msg.kind in ("failsafe", "fault") else mav.MAV_SEVERITY_INFO
+                self.statustext(sev, f"{msg.kind}: {msg.text}")
+            elif isinstance(msg, GeofenceViolation):
+                self.statustext(mav.MAV_SEVERITY_EMERGENCY, f"geofence violation: {msg.zone}")
+        if not sim.airborne and sim.at_base():  # the charging pad of a base
+            cap = sim.profile.battery.capacity_pct
+            sim.battery_pct = min(cap, sim.battery_pct + sim.profile.battery.recharge_pct_s / TICKS_PER_S)
+        if res is not None:
+            self.activity_done(res)
+
+    def start(self, activity: Activity) -> None:
+        self.sim.start(activity)
+
+    # ---- outgoing ----
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.m.statustext_send(severity, text[:50].encode())
+        self.log("info", text)
+
+    def mode_index(self) -> int:
+        return MODES.index(self.sim.mode())
+
+    def heartbeat(self) -> None:
+        sim = self.sim
+        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        if sim.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.running:
+            base |= mav.MAV_MODE_FLAG_AUTO_ENABLED
+        status = mav.MAV_STATE_ACTIVE if sim.airborne else mav.MAV_STATE_STANDBY
+        if sim.abort:
+            status = mav.MAV_STATE_CRITICAL
+        self.m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_GENERIC, base, self.mode_index(), status)
+        hlon, hlat = self.sim.fmap.to_wgs84(*self.home)
+        self.m.home_position_send(int(hlat * 1e7), int(hlon * 1e7), 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                  0.0, 0.0, 0.0)
+
+    def streams(self) -> None:
+        sim, b = self.sim, self.sim.body
+        tel = sim.telemetry()  # with GPS noise, if a fault injected it
+        tboot = int(sim.t * 1000)
+        hdg = int((math.degrees(math.atan2(b.vx, b.vy)) % 360.0) * 100) if math.hypot(b.vx, b.vy) > 0.2 else 65535
+        self.m.global_position_int_send(tboot, round(tel.lat * 1e7), round(tel.lon * 1e7),
+                                        int(b.pz * 1000), int(b.pz * 1000), int(b.vy * 100), int(b.vx * 100),
+                                        int(-b.vz * 100), hdg)
+        cells = sim.profile.battery.cells
+        mv = int(tel.voltage_v * 1000)
+        rem = round(sim.battery_pct)
+        sensors = mav.MAV_SYS_STATUS_SENSOR_BATTERY | mav.MAV_SYS_STATUS_SENSOR_GPS
+        self.m.sys_status_send(sensors, sensors, sensors, 100, mv, -1, rem, 0, 0, 0, 0, 0, 0)
+        per_cell = [mv // cells] * min(cells, 10) + [65535] * (10 - min(cells, 10))
+        self.m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LION, 32767, per_cell,
+                                   -1, -1, -1, rem)
+        mode = sim.mode()
+        landed = (mav.MAV_LANDED_STATE_ON_GROUND if not sim.airborne else
+                  mav.MAV_LANDED_STATE_TAKEOFF if mode == "takeoff" else
+                  mav.MAV_LANDED_STATE_LANDING if mode in ("land", "failsafe") else mav.MAV_LANDED_STATE_IN_AIR)
+        self.m.extended_sys_state_send(mav.MAV_VTOL_STATE_UNDEFINED, landed)
+        state = (mav.MISSION_STATE_NO_MISSION if not self.mission else
+                 mav.MISSION_STATE_ACTIVE if self.running else
+                 mav.MISSION_STATE_COMPLETE if self.current >= len(self.mission) else mav.MISSION_STATE_NOT_STARTED)
+        self.m.mission_current_send(min(self.current, max(len(self.mission) - 1, 0)), len(self.mission), state)
+
+    # ---- incoming ----
+
+    def for_me(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        if ts not in (0, self.sysid) or tc not in (0, self.compid, mav.MAV_COMP_ID_ALL):
+            self.ignored += 1
+            self.log("warning", f"ignored {msg.get_type()} for system {ts} component {tc} (I am {self.sysid})")
+            return False
+        return True
+
+    def handle(self, msg: Any) -> None:
+        t = msg.get_type()
+        if t in ("HEARTBEAT", "RADIO_STATUS", "STATUSTEXT", "MISSION_CURRENT"):
+            return
+        if not self.for_me(msg):
+            return
+        try:
+            if t in ("COMMAND_LONG", "COMMAND_INT"):
+                self.command(msg)
+            elif t == "MISSION_COUNT":
+                self.on_count(msg)
+            elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+                self.on_item(msg)
+            elif t == "MISSION_REQUEST_LIST":
+                self.m.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), len(self.mission))
+            elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                self.send_item(msg)
+            elif t == "MISSION_CLEAR_ALL":
+                self.mission, self.current, self.running = [], 0, False
+                self.m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_ACCEPTED)
+            elif t == "MISSION_SET_CURRENT" and 0 <= msg.seq < len(self.mission):
+                self.current = msg.seq
+                self.streams()
+        except (ValueError, OverflowError, TypeError) as e:  # nonsense field values must not crash
+            self.log("warning", f"ignored {t}: {e}")
+
+    def ack(self, msg: Any, result: int, why: str = "") -> None:
+        self.m.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        if why:
+            self.statustext(mav.MAV_SEVERITY_WARNING, f"cmd {msg.command} denied: {why}")
+
+    def command(self, msg: Any) -> None:
+        c, sim = msg.command, self.sim
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        if msg.get_type() == "COMMAND_INT":
+            lat, lon, alt = msg.x / 1e7, msg.y / 1e7, msg.z
+        else:
+            lat, lon, alt = msg.param5, msg.param6, msg.param7
+        ok, denied = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] >= 0.5:
+                if sim.motor_failed or sim.battery_pct <= FAILSAFE_PCT:
+                    return self.ack(msg, denied, "motor failure" if sim.motor_failed else "battery low")
+                sim.armed = True
+            else:
+                if sim.airborne and int(p[1]) != 21196:
+                    return self.ack(msg, denied, "airborne")
+                sim.armed = False
+            return self.ack(msg, ok)
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            why = self.takeoff(alt if alt > 0 else sim.profile.transit_alt_m)
+            self.running = False
+            return self.ack(msg, denied if why else ok, why)
+        if c == mav.MAV_CMD_NAV_LAND:
+            if not sim.airborne:
+                return self.ack(msg, denied, "not airborne")
+            self.running = False
+            self.land_here()
+            return self.ack(msg, ok)
+        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            why = self.rtl()
+            if not why:
+                self.running = False
+            return self.ack(msg, denied if why else ok, why)
+        if c == mav.MAV_CMD_MISSION_START:
+            first = int(p[0]) if 0 < p[0] < len(self.mission) else 0
+            if not self.mission:
+                return self.ack(msg, denied, "no mission")
+            if not sim.armed:
+                return self.ack(msg, denied, "not armed")
+            self.running, self.current = True, first
+            self.ack(msg, ok)
+            self.next_item()
+            return None
+        if c == mav.MAV_CMD_DO_CHANGE_SPEED:
+            return self.ack(msg, ok if self.set_speed(p[1]) else denied, "" if p[1] > 0 else "bad speed")
+        if c in (MAV_CMD_DO_SPRAYER, mav.MAV_CMD_DO_SET_SERVO):
+            if c == mav.MAV_CMD_DO_SET_SERVO and int(p[0]) != SPRAY_SERVO:
+                return self.ack(msg, mav.MAV_RESULT_UNSUPPORTED)
+            self.spraying = p[0] >= 0.5 if c == MAV_CMD_DO_SPRAYER else p[1] > 1500
+            return self.ack(msg, ok)
+        if c == mav.MAV_CMD_DO_REPOSITION:
+            if p[0] > 0:
+                self.set_speed(p[0])
+            why = self.goto(lat, lon, alt if alt > 0 else sim.body.pz, "guided")
+            if not why:
+                self.running = False
+            return self.ack(msg, denied if why else ok, why)
+        return self.ack(msg, mav.MAV_RESULT_UNSUPPORTED)
+
+    def set_speed(self, v: float) -> bool:
+        if 0 < v <= self.sim.profile.max_speed_mps:
+            self.speed = v
+            return True
+        return False
+
+    # ---- actions ----
+
+    def takeoff(self, alt: float) -> str:
+        sim = self.sim
+        if sim.motor_failed:
+            return "motor failure"
+        if not sim.armed:
+            return "not armed"
+        if sim.airborne:
+            return "already airborne"
+        sim.airborne = True
+        self.start(Fly(sim.route_reference([], sim.profile.climb_speed_mps, alt, land=False), "takeoff"))
+        return ""
+
+    def land_here(self) -> None:
+        sim = self.sim
+        self.start(Fly(sim.route_reference([], sim.profile.climb_speed_mps, sim.body.pz, land=True), "land",
+                       lands=True))
+
+    def goto(self, lat: float, lon: float, alt: float, mode: Any, land: bool = False) -> str:
+        sim = self.sim
+        if not sim.airborne:
+            return "not airborne"
+        if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
+            return "bad position"
+        xy = sim.fmap.to_local(lon, lat)
+        b = sim.body
+        problem: str = sim.fence.route_problem([(b.px, b.py), xy])
+        if problem:
+            return problem
+        self.start(Fly(sim.route_reference([xy], self.speed, max(alt, 1.0), land=land), mode, lands=land))
+        return ""
+
+    def rtl(self) -> str:
+        sim = self.sim
+        if not sim.airborne:
+            return "not airborne"
+        hlon, hlat = sim.fmap.to_wgs84(*self.home)
+        return self.goto(hlat, hlon, max(sim.body.pz, sim.profile.transit_alt_m), "rtl", land=True)
+
+    def activity_done(self, res: Result) -> None:
+        ok, why = res
+        if not ok:
+            self.statustext(mav.MAV_SEVERITY_WARNING, why)
+        if self.running and self.item_running is not None:
+            if not ok:
+                self.running = False
+                self.item_running = None
+                return
+            self.m.mission_item_reached_send(self.item_running)
+            self.current = self.item_running + 1
+            self.item_running = None
+            self.next_item()
+
+    def next_item(self) -> None:
+        """Run mission items from `current` until one starts an activity (or the mission ends)."""
+        sim = self.sim
+        while self.running and self.current < len(self.mission):
+            it = self.mission[self.current]
+            c, why = it.command, ""
+            if c == mav.MAV_CMD_DO_CHANGE_SPEED:
+                self.set_speed(it.params[1])
+            elif c == MAV_CMD_DO_SPRAYER:
+                self.spraying = it.params[0] >= 0.5
+            elif c == mav.MAV_CMD_DO_SET_SERVO and int(it.params[0]) == SPRAY_SERVO:
+                self.spraying = it.params[1] > 1500
+            elif c == mav.MAV_CMD_NAV_TAKEOFF:
+                if not sim.airborne:
+                    why = self.takeoff(it.alt if it.alt > 0 else sim.profile.transit_alt_m)
+                    if not why:
+                        self.item_running = it.seq
+                        return
+                else:
+                    self.m.mission_item_reached_send(it.seq)
+            elif c == mav.MAV_CMD_NAV_WAYPOINT:
+                why = self.goto(it.lat, it.lon, it.alt, "mission")
+            elif c == mav.MAV_CMD_NAV_LAND:
+                if it.lat == 0.0 and it.lon == 0.0:
+                    if not sim.airborne:
+                        why = "not airborne"
+                    else:
+                        self.land_here()
+                else:
+                    why = self.goto(it.lat, it.lon, sim.body.pz, "land", land=True)
+            elif c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                why = self.rtl()
+            elif c == mav.MAV_CMD_NAV_LOITER_TIME:
+                b = sim.body
+                n = max(1, int(it.params[0] * TICKS_PER_S))
+                self.start(Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "mission",
+                               hold_ticks=n))
+            else:
+                self.statustext(mav.MAV_SEVERITY_WARNING, f"mission item {it.seq}: command {c} skipped")
+            if why:
+                self.statustext(mav.MAV_SEVERITY_WARNING, f"mission item {it.seq}: {why}; mission paused")
+                self.running = False
+                return
+            if c in NAV_CMDS and c != mav.MAV_CMD_NAV_TAKEOFF:
+                self.item_running = it.seq
+                return
+            self.current += 1
+        if self.running:
+            self.running = False
+            self.statustext(mav.MAV_SEVERITY_INFO, "mission complete")
+            self.streams()
+
+    # ---- mission upload / download ----
+
+    def on_count(self, msg: Any) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if getattr(msg, "mission_type", 0) != mav.MAV_MISSION_TYPE_MISSION:
+            self.m.mission_ack_send(*src, mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+            return
+        if msg.count == 0:
+            self.mission, self.current, self.running = [], 0, False
+            self.m.mission_ack_send(*src, mav.MAV_MISSION_ACCEPTED)
+            return
+        if msg.count > 1000:
+            self.m.mission_ack_send(*src, mav.MAV_MISSION_NO_SPACE)
+            return
+        self.upload = Upload(msg.count, src, [], time.monotonic())
+        self.m.mission_request_int_send(*src, 0)
+
+    def on_item(self, msg: Any) -> None:
+        up = self.upload
+        if up is None:
+            return
+        if msg.seq != len(up.items):  # a duplicate or a gap: ask again for the one we need
+            self.m.mission_request_int_send(*up.src, len(up.items))
+            return
+        if msg.frame not in FRAMES and msg.command in NAV_CMDS and msg.command != mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self.upload = None
+            self.m.mission_ack_send(*up.src, mav.MAV_MISSION_UNSUPPORTED_FRAME)
+            return
+        scale = 1e7 if msg.get_type() == "MISSION_ITEM_INT" else 1.0
+        up.items.append(Item(msg.seq, msg.frame, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4),
+                             msg.x / scale, msg.y / scale, msg.z, msg.autocontinue))
+        up.last_request, up.retries = time.monotonic(), 0
+        if len(up.items) < up.count:
+            self.m.mission_request_int_send(*up.src, len(up.items))
+            return
+        self.upload = None
+        problem = self.check_mission(up.items)
+        if problem:
+            self.statustext(mav.MAV_SEVERITY_WARNING, f"mission rejected: {problem}")
+            self.m.mission_ack_send(*up.src, mav.MAV_MISSION_DENIED)
+            return
+        self.mission, self.current, self.running, self.item_running = up.items, 0, False, None
+        self.m.mission_ack_send(*up.src, mav.MAV_MISSION_ACCEPTED)
+
+    def check_mission(self, items: list[Item]) -> str:
+        pts = [self.sim.fmap.to_local(it.lon, it.lat) for it in items
+               if it.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND) and (it.lat or it.lon)]
+        if not pts:
+            return ""
+        problem: str = self.sim.fence.route_problem(pts)
+        return problem
+
+    def upload_timer(self, now: float) -> None:
+        up = self.upload
+        if up is None or now - up.last_request < UPLOAD_RETRY_S:
+            return
+        if up.retries >= UPLOAD_RETRIES:
+            self.log("warning", f"mission upload abandoned after {up.retries} retries")
+            self.m.mission_ack_send(*up.src, mav.MAV_MISSION_OPERATION_CANCELLED)
+            self.upload = None
+            return
+        up.retries += 1
+        up.last_request = now
+        self.m.mission_request_int_send(*up.src, len(up.items))
+
+    def send_item(self, msg: Any) -> None:
+        if not 0 <= msg.seq < len(self.mission):
+            self.m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        it = self.mission[msg.seq]
+        self.m.mission_item_int_send(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
+                                     int(it.seq == self.current), it.autocontinue, *it.params,
+                                     round(it.lat * 1e7), round(it.lon * 1e7), it.alt)

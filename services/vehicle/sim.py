@@ -1,0 +1,376 @@
+"""The simulated vehicle: state, one tick of simulated time, and the activities it performs.
+
+`Sim` is deterministic: it advances in fixed ticks (`DT`), draws randomness only from its seeded
+generators (wind, GPS noise), and emits events as (topic, message) pairs stamped with simulated
+time. Two front ends drive it: the discrete-event mesh core (core.py: one command simulated to
+completion at once) and the MAVLink vehicle (mavsim.py: ticks paced by the wall clock).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import msgspec
+from harpia.schemas.drone import DroneProfile
+from harpia.schemas.geo import FarmMap
+from harpia.schemas.telemetry import FlightMode, GeofenceViolation, Telemetry, VehicleEvent
+from harpia.schemas.vehicle import (
+    CapacityLoss,
+    Fault,
+    GpsNoise,
+    HealthDrop,
+    MotorOut,
+    TelemetryDropout,
+    WindChange,
+)
+from harpia.services.vehicle import battery
+from harpia.services.vehicle.dynamics import Body, Point3, Reference, integrate, track
+from harpia.services.vehicle.faults import describe
+from harpia.services.vehicle.geofence import Geofence
+from harpia.services.vehicle.wgs84 import LocalToWgs84
+from harpia.services.vehicle.wind import Wind, WindConfig
+
+TICKS_PER_S = 10
+DT = 1.0 / TICKS_PER_S
+FAILSAFE_PCT = 3.0  # airborne at or below this: land where it is
+BASE_RADIUS_M = 20.0  # landed within this of a base counts as at that base
+SETTLE_M = 0.5
+SETTLE_MPS = 0.3
+SETTLE_MAX_TICKS = 60 * TICKS_PER_S
+EMERGENCY_DESCENT_MPS = 3.0
+LAND_BELOW_M = 0.5  # landing references end this far below the ground
+
+Out = list[tuple[str, msgspec.Struct]]
+Result = tuple[bool, str]
+
+
+class Activity:
+    """What the vehicle is doing; `tick` returns None while busy, else (ok, reason)."""
+
+    mode: FlightMode = "hold"
+
+    def tick(self, sim: Sim, gust: tuple[float, float]) -> Result | None:
+        raise NotImplementedError
+
+
+class Fly(Activity):
+    """Follow a reference (route, climb, descent, hover) airborne."""
+
+    def __init__(
+        self,
+        ref: Reference,
+        mode: FlightMode,
+        lands: bool = False,
+        hold_ticks: int = 0,
+        timeout_ticks: int = 10**9,
+        on_done: Callable[[Sim], Result] | None = None,
+    ) -> None:
+        self.ref = ref
+        self.mode = mode
+        self.lands = lands
+        self.hold_ticks = hold_ticks  # a hover: done after this many ticks, whatever the reference
+        self.timeout_ticks = timeout_ticks
+        self.on_done = on_done
+        self.ticks = 0
+        self.settle = 0
+
+    def tick(self, sim: Sim, gust: tuple[float, float]) -> Result | None:
+        b = sim.body
+        pos, vel, _ = self.ref.point()
+        self.ref.advance(DT, math.dist(pos, (b.px, b.py, b.pz)))
+        ux, uy, uz = track(b, (pos, vel), self.ref.accel_vector())
+        sim.fly_tick(ux, uy, uz, gust)
+        sim.reached.extend(self.ref.reached())
+        self.ticks += 1
+        if self.hold_ticks:
+            return self._finish(sim) if self.ticks >= self.hold_ticks else None
+        if self.ticks >= self.timeout_ticks:
+            return (False, f"timeout after {self.ticks * DT:.0f} s ({self.mode})")
+        if self.lands:
+            # The descent aims below the ground, so contact (clamped at 0) ends it at a firm pace.
+            if b.pz <= 0.0:
+                sim.touch_down()
+                return self._finish(sim)
+            return None
+        if not self.ref.done:
+            return None
+        ex, ey, ez = self.ref.pts[-1]
+        if math.dist((ex, ey, ez), (b.px, b.py, b.pz)) < SETTLE_M and b.speed() < SETTLE_MPS:
+            return self._finish(sim)
+        self.settle += 1
+        if self.settle >= SETTLE_MAX_TICKS:
+            return (False, "could not reach the last waypoint (wind beyond the drone's speed)")
+        return None
+
+    def _finish(self, sim: Sim) -> Result:
+        return self.on_done(sim) if self.on_done is not None else (True, "")
+
+
+class Ground(Activity):
+    """Sit on the ground for a time, or until `until(sim)` holds; `each(sim)` runs every tick."""
+
+    mode: FlightMode = "landed"
+
+    def __init__(
+        self,
+        ticks: int,
+        each: Callable[[Sim], None] | None = None,
+        until: Callable[[Sim], bool] | None = None,
+        on_done: Callable[[Sim], Result] | None = None,
+    ) -> None:
+        self.left = ticks
+        self.each = each
+        self.until = until
+        self.on_done = on_done
+
+    def tick(self, sim: Sim, gust: tuple[float, float]) -> Result | None:
+        if self.until is not None and self.until(sim):
+            return self.on_done(sim) if self.on_done else (True, "")
+        if self.each is not None:
+            self.each(sim)
+        self.left -= 1
+        if self.left <= 0 or (self.until is not None and self.until(sim)):
+            return self.on_done(sim) if self.on_done else (True, "")
+        return None
+
+
+@dataclass
+class Sim:
+    fmap: FarmMap
+    profile: DroneProfile
+    health: float
+    body: Body
+    wind: Wind
+    fence: Geofence
+    faults: list[Fault]
+    rng_gps: random.Random
+    ticks: int = 0
+    battery_pct: float = 100.0
+    tank_loads: int = 0
+    tank_agent: str = ""
+    camera_clean: bool = True
+    armed: bool = False
+    airborne: bool = False
+    motor_failed: bool = False
+    odometer_m: float = 0.0
+    activity: Activity | None = None
+    abort: str = ""  # set when a failsafe took over the running activity
+    next_fault: int = 0
+    gps_sigma_m: float = 0.0
+    gps_until: int = -1  # tick when GPS noise ends; -1: never
+    dropout_until: int = 0
+    violation: str = ""  # the zone the drone is in now ("" when clear)
+    violations: int = 0
+    low_battery: bool = False
+    out: Out = field(default_factory=list)  # events since the front end last took them
+    reached: list[int] = field(default_factory=list)  # reference point indices passed
+    to_wgs84: LocalToWgs84 = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.to_wgs84 = LocalToWgs84(self.fmap.to_wgs84)
+
+    # ---- time and reporting ----
+
+    @property
+    def t(self) -> float:
+        return self.ticks / TICKS_PER_S
+
+    def emit(self, topic: str, msg: msgspec.Struct) -> None:
+        self.out.append((topic, msgspec.structs.replace(msg, t=self.t)))
+
+    def event(self, kind: str, text: str) -> None:
+        self.emit("vehicle/telemetry", VehicleEvent(kind=kind, text=text))
+
+    def take(self) -> Out:
+        out, self.out = self.out, []
+        return out
+
+    def telemetry_blocked(self) -> bool:
+        return self.ticks < self.dropout_until
+
+    def at_base(self) -> str:
+        if self.airborne:
+            return ""
+        best, bd = "", BASE_RADIUS_M
+        for name, (x, y) in self.fmap.bases.items():
+            d = math.hypot(self.body.px - x, self.body.py - y)
+            if d <= bd:
+                best, bd = name, d
+        return best
+
+    def mode(self) -> FlightMode:
+        if self.activity is not None:
+            return self.activity.mode
+        return "hold" if self.airborne else "landed"
+
+    def telemetry(self) -> Telemetry:
+        b = self.body
+        x, y = b.px, b.py
+        if self.gps_sigma_m > 0.0:
+            x += self.rng_gps.gauss(0.0, self.gps_sigma_m)
+            y += self.rng_gps.gauss(0.0, self.gps_sigma_m)
+        lon, lat = self.to_wgs84(x, y)
+        return Telemetry(
+            t=self.t,
+            lon=lon,
+            lat=lat,
+            alt_m=round(b.pz, 3),
+            vx_mps=round(b.vx, 3),
+            vy_mps=round(b.vy, 3),
+            vz_mps=round(b.vz, 3),
+            battery_pct=min(100.0, max(0.0, self.battery_pct)),
+            voltage_v=round(battery.voltage(self.battery_pct, self.profile.battery.cells), 4),
+            tank_loads=self.tank_loads,
+            tank_agent=self.tank_agent,
+            camera_clean=self.camera_clean,
+            mode=self.mode(),
+            armed=self.armed,
+            at_base=self.at_base(),
+            distance_m=round(self.odometer_m, 3),
+            wind_east_mps=round(self.wind.east, 3),
+            wind_north_mps=round(self.wind.north, 3),
+        )
+
+    # ---- one tick ----
+
+    def tick(self) -> Result | None:
+        """Advance one tick with the current activity (or idle); returns its result when it ends."""
+        gust = self.wind.step(DT)
+        res: Result | None = None
+        act = self.activity
+        if act is not None:
+            res = act.tick(self, gust)
+        self.ticks += 1
+        # Faults due at the new time fire before anything is reported at that time.
+        self.fire_faults()
+        if act is not None and self.activity is not act:  # a failsafe took over: it goes on
+            res = None
+        if self.dropout_until and self.ticks == self.dropout_until:
+            self.event("link_restored", "telemetry restored")
+        if self.gps_until >= 0 and self.ticks >= self.gps_until:
+            self.gps_sigma_m, self.gps_until = 0.0, -1
+        if res is not None:
+            self.activity = None
+            if self.abort:
+                res = (False, self.abort)
+        return res
+
+    def fly_tick(self, ux: float, uy: float, uz: float, gust: tuple[float, float]) -> None:
+        b, p, w = self.body, self.profile, self.wind
+        x0, y0 = b.px, b.py
+        integrate(b, ux, uy, uz, w.east, w.north, gust[0], gust[1], p.max_accel_mps2, p.max_speed_mps,
+                  p.climb_speed_mps * 1.5, DT)
+        if b.pz < 0.0:  # the ground
+            b.pz, b.vz = 0.0, max(b.vz, 0.0)
+        moved = math.hypot(b.px - x0, b.py - y0)
+        self.odometer_m += moved
+        air = math.hypot(b.vx - w.east, b.vy - w.north)
+        self.battery_pct = max(0.0, self.battery_pct - battery.drain(p, self.health, air, b.vz, DT))
+        zone = self.fence.check(b.px, b.py, moved)
+        if zone and zone != self.violation:
+            self.violations += 1
+            lon, lat = self.fmap.to_wgs84(b.px, b.py)
+            self.emit("vehicle/telemetry", GeofenceViolation(lon=lon, lat=lat, zone=zone))
+        self.violation = zone
+        if not self.low_battery and self.battery_pct <= p.abort_pct:
+            self.low_battery = True
+            self.event("low_battery", f"battery {self.battery_pct:.1f} % <= {p.abort_pct:g} %")
+        if self.battery_pct <= FAILSAFE_PCT and not self.abort:
+            self.event("failsafe", f"battery {self.battery_pct:.1f} % <= {FAILSAFE_PCT:g} %: landing here")
+            self.emergency_land(f"failsafe: battery {self.battery_pct:.1f} %, landed where it was",
+                                self.profile.climb_speed_mps)
+
+    def touch_down(self) -> None:
+        b = self.body
+        b.pz = b.vx = b.vy = b.vz = 0.0
+        self.airborne = False
+        self.violation = ""
+        where = self.at_base()
+        self.event("landed", f"landed at {where}" if where else "landed away from any base")
+
+    def emergency_land(self, reason: str, speed: float) -> None:
+        b = self.body
+        ref = Reference([(b.px, b.py, b.pz), (b.px, b.py, -LAND_BELOW_M)], [speed], self.profile.max_accel_mps2 * 0.5)
+        self.activity = Fly(ref, "failsafe", lands=True)
+        self.abort = reason
+
+    # ---- faults ----
+
+    def fire_faults(self) -> None:
+        while self.next_fault < len(self.faults) and self.faults[self.next_fault].t <= self.t:
+            f = self.faults[self.next_fault]
+            self.next_fault += 1
+            self.event("fault", describe(f))
+            self.apply(f)
+
+    def apply(self, f: Fault) -> None:
+        if isinstance(f, HealthDrop):
+            self.health = f.health
+        elif isinstance(f, CapacityLoss):
+            self.battery_pct = max(0.0, self.battery_pct - f.pct)
+        elif isinstance(f, WindChange):
+            self.wind.set_config(WindConfig(f.mean_mps, f.dir_deg, f.gust_mps))
+        elif isinstance(f, GpsNoise):
+            self.gps_sigma_m = f.sigma_m
+            self.gps_until = self.ticks + round(f.duration_s * TICKS_PER_S) if f.duration_s > 0 else -1
+        elif isinstance(f, TelemetryDropout):
+            self.dropout_until = self.ticks + max(1, round(f.duration_s * TICKS_PER_S))
+            self.event("link_lost", f"telemetry lost for {f.duration_s:g} s")
+        elif isinstance(f, MotorOut):
+            self.motor_failed = True
+            if self.airborne:
+                self.emergency_land("motor out: forced landing", EMERGENCY_DESCENT_MPS)
+
+    # ---- activities the front ends start ----
+
+    def start(self, activity: Activity) -> None:
+        self.activity = activity
+        self.abort = ""
+        self.reached.clear()
+        self.fire_faults()
+
+    def route_reference(self, xy: list[tuple[float, float]], speed: float, alt: float, land: bool) -> Reference:
+        """From here: climb or descend to `alt`, fly the points at `speed`, optionally descend to 0."""
+        b, p = self.body, self.profile
+        pts: list[Point3] = [(b.px, b.py, b.pz)]
+        speeds: list[float] = []
+        if abs(b.pz - alt) > 0.01:
+            pts.append((b.px, b.py, alt))
+            speeds.append(p.climb_speed_mps)
+        for x, y in xy:
+            lx, ly, _ = pts[-1]
+            if math.hypot(x - lx, y - ly) > 1e-6:
+                pts.append((x, y, alt))
+                speeds.append(speed)
+        if land:
+            lx, ly, _ = pts[-1]
+            pts.append((lx, ly, -LAND_BELOW_M))
+            speeds.append(p.climb_speed_mps)
+        return Reference(pts, speeds, p.max_accel_mps2 * 0.5)
+
+
+def make_sim(
+    fmap: FarmMap,
+    profile: DroneProfile,
+    health: float,
+    seed: int,
+    start_base: str,
+    wind: WindConfig,
+    faults: list[Fault],
+) -> Sim:
+    x, y = fmap.bases[start_base]
+    # Separate streams, so that a GPS-noise fault does not change the wind a seed gives.
+    return Sim(
+        fmap=fmap,
+        profile=profile,
+        health=health,
+        body=Body(x, y),
+        wind=Wind(wind, random.Random(f"harpia-wind-{seed}")),
+        fence=Geofence(fmap),
+        faults=faults,
+        rng_gps=random.Random(f"harpia-gps-{seed}"),
+        battery_pct=profile.battery.capacity_pct,
+    )

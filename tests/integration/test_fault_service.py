@@ -1,0 +1,87 @@
+"""The fault service as a real process behind a real router, over Zenoh on loopback."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import pytest
+from harpia.schemas.fault import FaultDecision, FaultQuery
+from harpia.schemas.planning import PlanAction
+from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import decode, topic
+from harpia.services.mesh.zenoh_bus import ZenohBus
+
+pytestmark = pytest.mark.integration
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def stop(p: subprocess.Popen[bytes]) -> None:
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+@pytest.fixture
+def mesh() -> Iterator[str]:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint])
+    svc = None
+    try:
+        svc = subprocess.Popen([sys.executable, "-m", "harpia.services.fault.service", "--endpoint", endpoint,
+                                "--max-seconds", "60"])
+        yield endpoint
+    finally:
+        if svc is not None:
+            stop(svc)
+        stop(router)
+
+
+def plan(n: int, pct: float) -> list[PlanAction]:
+    out, b = [], 100.0
+    for i in range(n):
+        out.append(PlanAction(name="go_to_base" if i == n - 1 else "take_image", args=[f"r{i}"], start_s=0.0,
+                              duration_s=pct / 0.042, battery_before_pct=b, battery_after_pct=b - pct))
+        b -= pct
+    return out
+
+
+def test_decisions_over_zenoh(mesh: str) -> None:
+    acts = plan(8, 9.0)
+    with ZenohBus(endpoint=mesh) as bus:
+        bus.subscribe(topic("fault/decision"))
+        assert not bus.wait_for({"uav1/fault"}, timeout=20.0), "fault service did not come up"
+        # The query first: it must wait for telemetry seq 100, which comes after it.
+        bus.publish(topic("fault/query"), FaultQuery(query_id=1, plan_id="p", next_index=1, remaining=acts[1:],
+                                                     battery_pct=83.2, telemetry_seq=100, t=200.0))
+        time.sleep(0.3)
+        early = bus.recv(0.0)
+        for i in range(101):  # the battery drains at twice the planned rate
+            bus.publish(topic("vehicle/telemetry"), Telemetry(lon=0, lat=0, alt_m=30, battery_pct=100 - 0.084 * 2 * i,
+                                                              mode="mission", t=2.0 * i, seq=i))
+        bus.publish(topic("fault/query"), FaultQuery(query_id=2, plan_id="other", next_index=0, remaining=plan(2, 5.0),
+                                                     battery_pct=83.2, telemetry_seq=100, t=200.0))
+        got: dict[int, FaultDecision] = {}
+        deadline = time.monotonic() + 20.0
+        while len(got) < 2 and time.monotonic() < deadline:
+            env = bus.recv(0.2)
+            if env is not None:
+                d = decode(topic("fault/decision"), env.payload)
+                got[d.query_id] = d
+    assert early is None
+    assert set(got) == {1, 2}
+    assert got[1].decision == "replan" and got[1].health_est == pytest.approx(0.5, rel=0.15)
+    assert got[1].wall_decision_time_s > 0.0
+    assert got[2].decision == "continue" and got[2].p_plan > 0.9

@@ -1,0 +1,72 @@
+"""The planning service as a real process behind a real router, over Zenoh on loopback."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import msgspec
+import pytest
+from harpia.schemas.planning import Plan, PlanFailure
+from harpia.schemas.topics import decode, topic
+from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.services.planning.synthetic import generated_problem
+
+pytestmark = pytest.mark.integration
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def stop(p: subprocess.Popen[bytes]) -> None:
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+@pytest.fixture
+def mesh() -> Iterator[str]:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint])
+    svc = None
+    try:
+        svc = subprocess.Popen(
+            [sys.executable, "-m", "harpia.services.planning.service", "--endpoint", endpoint, "--max-seconds", "60"]
+        )
+        yield endpoint
+    finally:
+        if svc is not None:
+            stop(svc)
+        stop(router)
+
+
+def test_problem_in_plan_out_and_same_replan_flagged(mesh: str) -> None:
+    p = generated_problem(3, 3)
+    far = msgspec.structs.replace(p, problem_id="far", discharge_pct_s=5.0)
+    with ZenohBus(endpoint=mesh) as bus:
+        bus.subscribe(topic("planning/plan"))
+        assert not bus.wait_for({"uav1/planning"}, timeout=20.0), "planning service did not come up"
+        for q in (p, msgspec.structs.replace(p, problem_id="again", reason="fault"), far):
+            bus.publish(topic("planning/problem"), q)
+        got: list[Plan | PlanFailure] = []
+        deadline = time.monotonic() + 30.0
+        while len(got) < 3 and time.monotonic() < deadline:
+            env = bus.recv(0.2)
+            if env is not None:
+                got.append(decode(topic("planning/plan"), env.payload))
+    assert len(got) == 3
+    first, again, fail = got
+    assert isinstance(first, Plan) and first.validated and first.problem_id == p.problem_id
+    assert not first.same_as_previous
+    assert isinstance(again, Plan) and again.same_as_previous and again.actions == first.actions
+    assert isinstance(fail, PlanFailure) and fail.problem_id == "far" and fail.kind == "infeasible"

@@ -1,0 +1,26 @@
+"""Fault detection against the vehicle simulator's battery (pure cores, in process)."""
+
+from __future__ import annotations
+
+import pytest
+from harpia.services.fault.vehicle_loop import blind, fly
+from harpia.services.vehicle.wind import WindConfig
+
+WIND = WindConfig(mean_mps=3.0, dir_deg=45.0, gust_mps=1.0)
+
+
+@pytest.mark.parametrize(("map_name", "goals", "health"), [("campus", 6, 1.0), ("campus", 6, 0.5),
+                                                           ("farm", 4, 0.7), ("campus_field", 6, 0.3)])
+def test_missions_land_with_the_reserve(map_name: str, goals: int, health: float) -> None:
+    r = fly(map_name, health, 1, WIND, goals)
+    replans = [d for d in r.decisions if d.decision == "replan"]
+    assert r.safe and r.status == "completed", (r.status, r.reason, r.base_arrivals)
+    assert len(replans) <= 1
+    if health <= 0.7:  # the weak battery is noticed at the first action boundaries, not at 20 %
+        assert replans and replans[0].next_index <= 2 and replans[0].battery_pct > 75.0
+        assert replans[0].health_est < health + 0.15
+
+
+def test_without_fault_detection_the_weak_battery_fails() -> None:
+    r = fly("campus", 0.5, 1, WIND, 6, decide=blind)
+    assert not r.safe

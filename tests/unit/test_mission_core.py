@@ -1,0 +1,340 @@
+"""The mission manager's state machine, driven message by message with hand-made answers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+import pytest
+from harpia.schemas.base import GeoPoint
+from harpia.schemas.drone import DEFAULT_PROFILE
+from harpia.schemas.fault import FaultDecision, FaultQuery
+from harpia.schemas.geo import resolve_map
+from harpia.schemas.goals import Goal, GoalAdd, GoalEvent, MissionSpec
+from harpia.schemas.mission import ActionDispatch, ActionFeedback, MissionSummary
+from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
+from harpia.schemas.planning import DroneState, Plan, PlanAction, PlanFailure, PlanningProblem
+from harpia.schemas.telemetry import GeofenceViolation, Telemetry
+from harpia.schemas.vehicle import Arm, CommandAck, CommandDone, FlyRoute, Hold, Land, Takeoff
+from harpia.services.mission.core import MissionState, make_core
+
+FMAP = resolve_map("campus")
+
+
+def _tel(t: float, battery: float, mode: str = "landed", at_base: str = "base_1", seq: int = 0) -> Telemetry:
+    lon, lat = FMAP.to_wgs84(*FMAP.location(at_base or "region_1"))
+    return Telemetry(t=t, seq=seq, lon=lon, lat=lat, alt_m=0.0, battery_pct=battery, mode=mode, at_base=at_base)  # type: ignore[arg-type]
+
+
+def _problem(goals: list[Goal], events: list[GoalEvent] | None = None) -> PlanningProblem:
+    lon, lat = FMAP.to_wgs84(*FMAP.bases["base_1"])
+    return PlanningProblem(
+        problem_id="m.p0",
+        map_name=FMAP.name,
+        mission=MissionSpec(name="m", start="base_1", end="base_1", goals=goals, events=events or []),
+        profile=DEFAULT_PROFILE,
+        state=DroneState(at="base_1", lon=lon, lat=lat, battery_pct=100.0),
+    )
+
+
+def _plan(pid: str, problem_id: str, *actions: tuple[str, list[str]]) -> Plan:
+    acts = [PlanAction(name=n, args=a, start_s=10.0 * i, duration_s=10.0) for i, (n, a) in enumerate(actions)]  # type: ignore[arg-type]
+    return Plan(
+        plan_id=pid, problem_id=problem_id, actions=acts, makespan_s=10.0 * len(acts), planner="fast", validated=True
+    )
+
+
+class Driver:
+    def __init__(self) -> None:
+        self.step, self.state = make_core(FMAP, DEFAULT_PROFILE)
+        self.now = 0.0
+
+    def feed(self, topic: str, msg: Any) -> list[tuple[str, Any]]:
+        self.now = max(self.now, getattr(msg, "t", 0.0))
+        self.state, out = self.step(self.state, topic, msg, self.now)
+        return out
+
+    @property
+    def s(self) -> MissionState:
+        return self.state  # type: ignore[no-any-return]
+
+
+def _only(out: list[tuple[str, Any]], tp: type) -> Any:
+    got = [m for _, m in out if isinstance(m, tp)]
+    assert len(got) == 1, f"expected one {tp.__name__} in {[type(m).__name__ for _, m in out]}"
+    return got[0]
+
+
+def _start(d: Driver, goals: list[Goal], events: list[GoalEvent] | None = None) -> None:
+    out = d.feed("planning/problem", _problem(goals, events))
+    assert isinstance(_only(out, Hold), Hold)  # the ping for the vehicle's state
+    d.feed("vehicle/telemetry", _tel(0.0, 100.0))
+
+
+def test_full_action_cycle_take_image_then_home() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    plan = _plan(
+        "P1",
+        "m.p0",
+        ("go_to", ["base_1", "region_1"]),
+        ("take_image", ["region_1"]),
+        ("go_to_base", ["region_1", "base_1"]),
+    )
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    assert q.next_index == 0 and len(q.remaining) == 3 and q.battery_pct == 100.0
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="continue",
+            reason="",
+            p_next=0.95,
+            p_plan=0.9,
+            battery_pct=100.0,
+        ),
+    )
+    assert _only(out, ActionDispatch).index == 0
+    arm = _only(out, Arm)
+    # arm -> takeoff -> route request -> fly
+    out = d.feed("vehicle/reply", CommandAck(cmd_id=arm.cmd_id, accepted=True))
+    assert out == []
+    out = d.feed("vehicle/reply", CommandDone(t=1.0, cmd_id=arm.cmd_id, ok=True))
+    tk = _only(out, Takeoff)
+    d.feed("vehicle/telemetry", _tel(15.0, 99.0, mode="hold", at_base=""))
+    out = d.feed("vehicle/reply", CommandDone(t=15.0, cmd_id=tk.cmd_id, ok=True))
+    rr = _only(out, RouteRequest)
+    wp = [rr.origin, rr.dest]
+    out = d.feed("paths/reply", RouteReply(req_id=rr.req_id, ok=True, planner="visgraph", waypoints=wp, length_m=300.0))
+    fly = _only(out, FlyRoute)
+    assert fly.task == "transit" and fly.waypoints == wp
+    out = d.feed("vehicle/reply", CommandDone(t=100.0, cmd_id=fly.cmd_id, ok=True))
+    assert _only(out, ActionFeedback).status == "succeeded"
+    q2 = _only(out, FaultQuery)
+    assert q2.next_index == 1 and d.s.here == "region_1"
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q2.query_id,
+            plan_id="P1",
+            next_index=1,
+            decision="continue",
+            reason="",
+            p_next=0.9,
+            p_plan=0.9,
+            battery_pct=95.0,
+        ),
+    )
+    cr = _only(out, CoverageRequest)
+    assert cr.region == "region_1" and cr.task == "survey"
+    out = d.feed(
+        "paths/reply",
+        CoverageReply(req_id=cr.req_id, ok=True, region="region_1", task="survey", waypoints=wp, length_m=500.0),
+    )
+    fly = _only(out, FlyRoute)
+    assert fly.task == "survey" and fly.alt_m == DEFAULT_PROFILE.camera.survey_alt_m
+    out = d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=fly.cmd_id, ok=True))
+    assert d.s.achieved == [Goal(action="take_image", region="region_1")]
+    q3 = _only(out, FaultQuery)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q3.query_id,
+            plan_id="P1",
+            next_index=2,
+            decision="continue",
+            reason="",
+            p_next=0.9,
+            p_plan=0.9,
+            battery_pct=90.0,
+        ),
+    )
+    rr = _only(out, RouteRequest)
+    out = d.feed("paths/reply", RouteReply(req_id=rr.req_id, ok=True, planner="rrt", waypoints=wp, length_m=300.0))
+    fly = _only(out, FlyRoute)
+    out = d.feed("vehicle/reply", CommandDone(t=400.0, cmd_id=fly.cmd_id, ok=True))
+    land = _only(out, Land)
+    d.feed("vehicle/telemetry", _tel(420.0, 80.0, mode="landed", at_base="base_1"))
+    out = d.feed("vehicle/reply", CommandDone(t=420.0, cmd_id=land.cmd_id, ok=True))
+    summary = _only(out, MissionSummary)
+    assert summary.status == "completed" and summary.goals_achieved == 1 and summary.replans == 0
+    assert summary.battery_min_pct == 80.0 and summary.landed_at == "base_1"
+    assert {p.planner: p.count for p in summary.path_planners} == {"rrt": 1, "visgraph": 1}
+    # once done, nothing more comes out of it
+    assert d.feed("planning/plan", plan) == []
+
+
+def test_replan_uses_the_fault_estimate_and_same_plan_twice_returns() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    plan = _plan(
+        "P1",
+        "m.p0",
+        ("go_to", ["base_1", "region_1"]),
+        ("take_image", ["region_1"]),
+        ("go_to_base", ["region_1", "base_1"]),
+    )
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="replan",
+            reason="drains fast",
+            p_next=0.4,
+            p_plan=0.3,
+            battery_pct=100.0,
+            discharge_pct_s_est=0.084,
+        ),
+    )
+    prob = _only(out, PlanningProblem)
+    assert prob.discharge_pct_s == pytest.approx(0.084) and prob.reason.startswith("fault")
+    assert prob.state.at == "base_1" and prob.previous_plan_id == "P1"
+    same = msgspec.structs.replace(plan, plan_id="P2", problem_id=prob.problem_id, same_as_previous=True)
+    q = _only(d.feed("planning/plan", same), FaultQuery)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P2",
+            next_index=0,
+            decision="replan",
+            reason="drains fast",
+            p_next=0.4,
+            p_plan=0.3,
+            battery_pct=100.0,
+            discharge_pct_s_est=0.084,
+        ),
+    )
+    prob2 = _only(out, PlanningProblem)
+    same2 = msgspec.structs.replace(plan, plan_id="P3", problem_id=prob2.problem_id, same_as_previous=True)
+    out = d.feed("planning/plan", same2)
+    # landed at a base already: the mission ends there, aborted, naming why
+    summary = _only(out, MissionSummary)
+    assert summary.status == "aborted" and "same plan" in summary.reason and summary.replans == 2
+
+
+def test_infeasible_initial_problem_is_reported_not_flown() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    out = d.feed("planning/plan", PlanFailure(problem_id="m.p0", kind="infeasible", reason="region_1 is beyond range"))
+    summary = _only(out, MissionSummary)
+    assert summary.status == "infeasible" and "beyond range" in summary.reason
+
+
+def test_goal_changes_apply_at_the_next_boundary_and_timed_events_fire() -> None:
+    d = Driver()
+    ev = GoalEvent(at_s=50.0, op="add", goal=Goal(action="take_image", region="region_2"))
+    _start(d, [Goal(action="take_image", region="region_1")], [ev])
+    plan = _plan("P1", "m.p0", ("clean_camera", ["base_1"]), ("go_to", ["base_1", "region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    # an operator's change arrives while the fault question is open: queued, not applied yet
+    out = d.feed("goals/accepted", GoalAdd(goal=Goal(action="take_image", region="region_3")))
+    assert not any(isinstance(m, PlanningProblem) for _, m in out)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="continue",
+            reason="",
+            p_next=0.9,
+            p_plan=0.9,
+            battery_pct=100.0,
+        ),
+    )
+    from harpia.schemas.vehicle import CleanCamera
+
+    clean = _only(out, CleanCamera)
+    out = d.feed("vehicle/reply", CommandDone(t=60.0, cmd_id=clean.cmd_id, ok=True))
+    prob = _only(out, PlanningProblem)
+    regions = [g.region for g in prob.mission.goals]
+    assert regions == ["region_1", "region_2", "region_3"] and prob.reason.startswith("goals changed")
+
+
+def test_rejected_command_fails_the_action_and_replans_and_violations_are_counted() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="continue",
+            reason="",
+            p_next=0.9,
+            p_plan=0.9,
+            battery_pct=100.0,
+        ),
+    )
+    arm = _only(out, Arm)
+    out = d.feed("vehicle/reply", CommandAck(cmd_id=arm.cmd_id, accepted=False, reason="motor out"))
+    assert _only(out, ActionFeedback).status == "failed"
+    assert "motor out" in _only(out, PlanningProblem).reason
+    lon, lat = FMAP.to_wgs84(0.0, 0.0)
+    d.feed("vehicle/telemetry", GeofenceViolation(lon=lon, lat=lat, zone="cidade"))
+    assert d.s.violations == 1
+
+
+def test_return_decision_flies_to_the_nearest_base() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]), ("take_image", ["region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="continue",
+            reason="",
+            p_next=0.9,
+            p_plan=0.9,
+            battery_pct=100.0,
+        ),
+    )
+    arm = _only(out, Arm)
+    tk = _only(d.feed("vehicle/reply", CommandDone(cmd_id=arm.cmd_id, ok=True)), Takeoff)
+    d.feed("vehicle/telemetry", _tel(20.0, 99.0, mode="hold", at_base=""))
+    rr = _only(d.feed("vehicle/reply", CommandDone(t=20.0, cmd_id=tk.cmd_id, ok=True)), RouteRequest)
+    wp = [rr.origin, GeoPoint(lon=rr.dest.lon, lat=rr.dest.lat)]
+    fly = _only(
+        d.feed("paths/reply", RouteReply(req_id=rr.req_id, ok=True, planner="visgraph", waypoints=wp, length_m=9.0)),
+        FlyRoute,
+    )
+    d.feed("vehicle/telemetry", _tel(200.0, 19.0, mode="hold", at_base=""))
+    q = _only(d.feed("vehicle/reply", CommandDone(t=200.0, cmd_id=fly.cmd_id, ok=True)), FaultQuery)
+    assert q.nearest_base_battery_pct > 0.0
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=1,
+            decision="return",
+            reason="battery 19 % <= 20 %",
+            p_next=0.2,
+            p_plan=0.1,
+            battery_pct=19.0,
+        ),
+    )
+    rr = _only(out, RouteRequest)
+    assert d.s.phase == "returning" and d.s.return_base in FMAP.bases
+    from harpia.schemas.vehicle import ReturnToBase
+
+    rtb = _only(
+        d.feed("paths/reply", RouteReply(req_id=rr.req_id, ok=True, planner="visgraph", waypoints=wp, length_m=9.0)),
+        ReturnToBase,
+    )
+    d.feed("vehicle/telemetry", _tel(300.0, 15.0, mode="landed", at_base=d.s.return_base))
+    summary = _only(d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=rtb.cmd_id, ok=True)), MissionSummary)
+    assert summary.status == "aborted" and "19 %" in summary.reason and summary.landed_at == d.s.return_base

@@ -64,7 +64,7 @@ class RawClient:
     def __init__(self, ep: str) -> None:
         self.session = open_session(make_config("client", [ep]), ep)
         self.pub = self.session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
-        self.inbox: queue.Queue[bytes] = queue.Queue()
+        self.inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         # A callback into a queue: what our Bus does too, so the difference is our layer's own work.
         self.sub = self.session.declare_subscriber(PONG, lambda s: self.inbox.put(s.payload.to_bytes()))
 
@@ -283,6 +283,21 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "|---|---|",
     ]
     lines += [f"| {k} | {fmt_runs(v)} |" for k, v in st.items()]
+    lines += [
+        "",
+        "## Reading the figures",
+        "",
+        "- Latency: the only structural difference is one thread hop in the echo service: the raw echo "
+        "answers inside Zenoh's callback thread, ours hands the sample to the service's single loop "
+        "(one FIFO inbox, in arrival order: what keeps cores deterministic) and answers from there. "
+        "msgspec decode + core + stamp + encode cost ~3 µs per message (measured in-process); the rest "
+        "is the wake-up of the loop thread, which grows with the machine's load (other helpers' test runs "
+        "shared the 2 cores).",
+        "- Throughput: pipelined, the loop's per-message Python work (callback, queue, decode, step, "
+        "stamp, encode, publish) bounds the rate; the raw echo does a single `put` per message.",
+        "- Start-up: processes start in parallel; the slowest service sets the figure. Echo meshes "
+        "show the launcher's own cost; the shipped config is bounded by its heaviest import (planning).",
+    ]
     if "shipped config" in SLOWEST:
         per = sorted(SLOWEST["shipped config"].items(), key=lambda kv: -kv[1])
         lines += [

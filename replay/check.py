@@ -24,14 +24,35 @@ from harpia.services.mesh.bus import Envelope
 from harpia.services.mesh.runner import Service
 from harpia.services.mesh.shell import ServiceContext, common_parser
 
-# The services whose cores can be replayed, by process name -> module of their shell.
-SERVICE_MODULES: dict[str, str] = {
-    "vehicle": "harpia.services.vehicle.service",
-    "paths": "harpia.services.paths.service",
-    "planning": "harpia.services.planning.service",
-    "fault": "harpia.services.fault.service",
-    "goals": "harpia.services.goals.service",
-    "mission": "harpia.services.mission.service",
+
+@dataclass(frozen=True)
+class ShellSpec:
+    """How to rebuild a service's core the way its shell did: module, inputs, factories."""
+
+    module: str
+    inputs: tuple[str, ...]
+    build: str = "build"  # the shell's (ServiceContext) -> (step, state) factory
+    extra_args: str = ""  # the shell's function adding its own options to the common parser
+
+
+SERVICES: dict[str, ShellSpec] = {
+    "vehicle": ShellSpec("harpia.services.vehicle.service", ("vehicle/command",), extra_args="add_vehicle_args"),
+    "paths": ShellSpec("harpia.services.paths.service", ("paths/request",)),
+    "planning": ShellSpec("harpia.services.planning.service", ("planning/problem",), "_build", "_extra"),
+    "fault": ShellSpec("harpia.services.fault.service", ("vehicle/telemetry", "fault/query")),
+    "goals": ShellSpec("harpia.services.goals.service", ("goals/request", "paths/reply", "mission/status")),
+    "mission": ShellSpec(
+        "harpia.services.mission.service",
+        (
+            "planning/problem",
+            "planning/plan",
+            "fault/decision",
+            "paths/reply",
+            "vehicle/telemetry",
+            "vehicle/reply",
+            "goals/accepted",
+        ),
+    ),
 }
 # The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
 META_RECORD, META_KEY = "harpia", "services"
@@ -129,14 +150,14 @@ def _service_argv(rec: Recording) -> dict[str, list[str]]:
 
 
 def build_service(name: str, argv: list[str]) -> Service[Any]:
-    mod = importlib.import_module(SERVICE_MODULES[name])
+    spec = SERVICES[name]
+    mod = importlib.import_module(spec.module)
     ap = common_parser(f"replay-{name}")
-    extra = getattr(mod, "extra_args", None)
-    if extra is not None:
-        extra(ap)
+    if spec.extra_args:
+        getattr(mod, spec.extra_args)(ap)
     args = ap.parse_args(argv)
-    step, state = mod.build(ServiceContext(args))
-    return Service(name=name, inputs=list(mod.INPUTS), step=step, state=state)
+    step, state = getattr(mod, spec.build)(ServiceContext(args))
+    return Service(name=name, inputs=list(spec.inputs), step=step, state=state)
 
 
 def check_service(rec: Recording, name: str, argv: list[str], uav: str) -> tuple[int, Difference | None]:
@@ -187,7 +208,7 @@ def run_check(path: str, out: Any = sys.stdout) -> int:
     uavs = rec.uavs() or ["uav1"]
     worst = 0
     for uav in uavs:
-        for name in SERVICE_MODULES:
+        for name in SERVICES:
             if name not in services:
                 continue
             n, diff = check_service(rec, name, services[name], uav)

@@ -31,7 +31,7 @@ from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
 from harpia.services.mesh.bus import Bus, Envelope
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
-from harpia.services.mesh.shell import common_parser
+from harpia.services.mesh.shell import common_parser, open_bus
 
 FLUSH_PERIOD_S = 0.2  # wall clock: bounds what a kill -9 can lose, not part of any payload
 SERVICE = "recorder"
@@ -184,7 +184,7 @@ def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf"))
     """Subscribe, declare liveliness, and run the FIFO loop until a signal or the deadline."""
     for t in reg.TOPICS:
         if t.recorded:
-            bus.subscribe_raw(t.key(uav))
+            bus.subscribe(t, uav)  # one ordered wildcard subscriber, filtered by key
     stop = _Stop()
     bus.declare_token(f"{uav}/{SERVICE}")
     inbox = getattr(bus, "inbox", None)  # ZenohBus's queue: its depth shows how far behind we run
@@ -244,7 +244,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-recorder") -> in
     args = parser(prog).parse_args(argv)
 
     def body() -> int:
-        from harpia.services.mesh.zenoh_bus import ZenohBus
+
 
         if not 0.0 < args.health <= 1.0:
             raise InputError(f"--health {args.health}: must be in (0, 1]")
@@ -262,7 +262,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-recorder") -> in
                 w.metadata(name, data)
             rec = Recorder(w, geojson)
             try:
-                with ZenohBus(uav=args.uav, endpoint=args.endpoint) as bus:
+                with open_bus(args) as bus:  # plain loopback client, or --zenoh-config (secure)
                     record(bus, rec, args.uav, args.max_seconds)
             finally:
                 rec.finish()

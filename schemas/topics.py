@@ -83,4 +83,8 @@ def encode(msg: msgspec.Struct) -> bytes:
 
 def decode(t: Topic, payload: bytes | memoryview) -> Any:
     """Decode and validate; raises msgspec.ValidationError / DecodeError naming the path."""
-    return decoder(t).decode(payload)
+    try:
+        return decoder(t).decode(payload)
+    except RecursionError:
+        # msgspec recurses into unknown nested fields: a hostile payload must not stop a service.
+        raise msgspec.DecodeError(f"{t.name}: JSON nested too deeply") from None

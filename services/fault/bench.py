@@ -162,7 +162,7 @@ def vehicle_sweep(seeds: int) -> dict[str, dict[str, float]]:
                         a["returned"] += r.status == "returned"
                         a["failsafe"] += r.status == "failsafe"
                         a["replans"] += r.replans
-                        a["unnecessary"] += r.replans if base.safe else 0
+                        a["unnecessary"] += r.replans if base.safe and not base.abort_hit else 0
     for name, a in acc.items():
         n = a["n"]
         out[name] = {"n": n, "safe_pct": 100 * a["safe"] / n, "completed_pct": 100 * a["completed"] / n,
@@ -222,6 +222,8 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
         "**table2** = the original (continue while Table 2 >= 0.5, return at <= 20 %, never replans);",
         "**threshold** = replan when the battery is 5 % below the plan's expectation (no rate estimate:",
         "the planner keeps the nominal rate). Landing safely = final battery >= 5 % and never depleted.",
+        "A replan is unnecessary when the plan it replaced, flown on (same wind), would have finished:",
+        "every base reached with >= 5 % and never airborne at <= 20 % before an action (the abort rule).",
         "The paper reports 97.5 % of missions landing with >= 5 %.",
         "",
         "| rule | health | missions | landed >= 5 % | completed | returned | depleted | replans / mission "
@@ -248,7 +250,8 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
         "that suits them), campus_field (6 goals); health 1.0/0.7/0.5/0.3; winds: "
         + ", ".join(WINDS) + f"; {seeds} seeds: {len(MAPS) * 4 * len(WINDS) * seeds} missions per rule.",
         "Safe = every landing at the base with >= 5 % and no failsafe landing in the field. `none` flies",
-        "every action regardless; a replan is counted unnecessary when `none` was safe on that mission.",
+        "every action regardless; a replan is counted unnecessary when `none` was safe on that mission",
+        "and never airborne at <= 20 % when asked (so the original plan would have finished).",
         "",
         "| rule | missions | safe | completed | returned | failsafe | replans / mission | unnecessary replans |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
@@ -261,7 +264,12 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
         "",
         "Notes: at health 0.3 most of these missions have no plan at the real rate (a 1 km survey takes",
         "~40 % of a battery): the right answer is a replan that finds none, then return and land, which",
-        "is what `returned` counts for bayes. Real missions are in the vehicle/mission integration runs.",
+        "is what `returned` counts for bayes. The few bayes missions below 5 % in the simulated sweep",
+        "(health 0.3 with wind) were lost on the first leg: the only decision before it had no data yet,",
+        "and at the first query after it no base was reachable with the reserve any more; a rule that",
+        "decides only between actions cannot save them. The 20 % abort rule and a planner that plans",
+        "down to 15 % after a region (the original's margin) conflict: such plans end in `return`;",
+        "the planner's region margin should be above abort_pct.",
         "",
     ]
     return "\n".join(lines)

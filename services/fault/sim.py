@@ -229,10 +229,11 @@ class Flight:
 
 
 def counterfactual_safe(truth: Truth, t0: float, soc: float, actions: list[PlanAction],
-                        reserve: float = 5.0) -> bool:
-    """Would flying these actions as planned (no more decisions) keep the reserve at every base?"""
+                        reserve: float = 5.0, abort: float = 20.0) -> bool:
+    """Would this plan, flown as it is, have finished safely: every base reached with the reserve,
+    and never airborne at <= `abort` before an action (the hard rule would end it with a return)?"""
     t = t0
-    for a in actions:
+    for k, a in enumerate(actions):
         if a.name == "recharge_battery":
             t += max(100.0 - soc, 0.0) / 2.142
             soc = 100.0
@@ -243,6 +244,8 @@ def counterfactual_safe(truth: Truth, t0: float, soc: float, actions: list[PlanA
             soc -= truth.rate(t) * dt
             t, left = t + dt, left - dt
         if soc < 0.0 or (a.name == "go_to_base" and soc < reserve):
+            return False
+        if a.name in ("go_to", "take_image") and k < len(actions) - 1 and soc <= abort:
             return False
     return soc >= reserve
 

@@ -97,6 +97,7 @@ class Run:
     decisions: list[FaultDecision] = field(default_factory=list)
     reason: str = ""
     base_arrivals: list[float] = field(default_factory=list)  # battery at each landing at the base
+    abort_hit: bool = False  # asked while airborne at <= abort_pct: the hard rule would have returned
 
     @property
     def safe(self) -> bool:
@@ -213,6 +214,7 @@ def fly(map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int 
     lp = Loop(places, health, seed, wind)
     ask = decide or lp.query
     arrivals: list[float] = []
+    abort_hit = False
     lp.command(Arm(cmd_id=0))  # a first telemetry (landed at the base)
     nominal = DEFAULT_PROFILE.battery.discharge_pct_s
     rate, pos, done, replans, plan_no, qid = nominal, -1, 0, 0, 0, 0
@@ -223,7 +225,7 @@ def fly(map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int 
         final = lp.tel.battery_pct if lp.tel else 0.0
         if lp.failsafe:
             status = "failsafe"
-        return Run(status, final, lp.min_pct, done, replans, decisions, reason, arrivals)
+        return Run(status, final, lp.min_pct, done, replans, decisions, reason, arrivals, abort_hit)
 
     acts = sim.plan(places, -1, 100.0, goals, rate)
     if acts is None:
@@ -236,6 +238,7 @@ def fly(map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int 
                        battery_pct=lp.tel.battery_pct, telemetry_seq=lp.seq - 1, planned_discharge_pct_s=rate,
                        nearest_base_battery_pct=near, t=lp.tel.t)
         qid += 1
+        abort_hit = abort_hit or (lp.tel.mode != "landed" and lp.tel.battery_pct <= q.abort_pct)
         d = ask(q)
         decisions.append(d)
         if d.decision == "replan":

@@ -69,9 +69,13 @@ class ZenohBus:
         self.endpoint = endpoint
         conf = config or make_config("client", [endpoint], connect_timeout_ms=connect_timeout_ms)
         self.session = open_session(conf, endpoint)
-        self.inbox: queue.Queue[Envelope] = queue.Queue()
+        # SimpleQueue (C): put() wakes the reader without a Python-level mutex hand-off, which
+        # measurably shortens the callback-thread -> service-loop hop.
+        self.inbox: queue.SimpleQueue[Envelope] = queue.SimpleQueue()
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._subs: list[zenoh.Subscriber[Any]] = []
+        self._keys: set[str] = set()  # registry keys wanted, filtered from one subscriber per uav
+        self._wild: set[str] = set()
         self._tokens: list[zenoh.LivelinessToken] = []
         self._closed = False
 
@@ -99,7 +103,21 @@ class ZenohBus:
         self._publisher(key, r[1] if r else None).put(payload)
 
     def subscribe(self, topic: reg.Topic, uav: str | None = None) -> None:
-        self.subscribe_raw(topic.key(uav or self.uav))
+        """Receive a registry topic. All topics of one drone come through ONE wildcard subscriber
+        filtered by key: Zenoh keeps a publisher's order within a subscription, but callbacks of
+        separate subscriptions run on separate threads and interleave (measured: 76 inversions in
+        20,000 messages over two keys, 0 with one wildcard). The mission depends on seeing a
+        command's last telemetry before its CommandDone."""
+        u = uav or self.uav
+        self._keys.add(topic.key(u))
+        if u not in self._wild:
+            self._wild.add(u)
+            self._subs.append(self.session.declare_subscriber(f"harpia/{u}/**", self._on_filtered))
+
+    def _on_filtered(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if key in self._keys:
+            self.inbox.put(Envelope(key, sample.payload.to_bytes()))
 
     def subscribe_raw(self, key_expr: str) -> None:
         self._subs.append(self.session.declare_subscriber(key_expr, self._on_sample))

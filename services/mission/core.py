@@ -75,6 +75,7 @@ class MissionState:
     expect_query: int = -1
     expect_req: int = -1
     expect_cmd: int = -1
+    ping: int = -1  # the start ping's cmd_id until its CommandDone is in
     counter: int = 0
     replans: int = 0
     same_plans: int = 0
@@ -134,8 +135,11 @@ def step(s: MissionState, topic: str, msg: Any, now: float) -> tuple[MissionStat
         out.append(_log("warning" if msg.kind in ("fault", "failsafe", "low_battery") else "info", msg.text))
     if s.phase == "done":
         return s, out
-    if isinstance(msg, Telemetry) and s.phase == "ready":
-        _next_action(s, now, out)
+    if isinstance(msg, CommandDone) and msg.cmd_id == s.ping:
+        s.ping = -1
+        if s.phase == "ready":
+            _next_action(s, now, out)
+        return s, out
     if isinstance(msg, PlanningProblem):
         _on_problem(s, msg, out)
     elif isinstance(msg, Plan | PlanFailure):
@@ -171,9 +175,10 @@ def _on_problem(s: MissionState, p: PlanningProblem, out: Out) -> None:
     s.phase = "planning"
     s.expect_problem = p.problem_id
     # Ask the vehicle for its state: every command is answered with a telemetry sample first.
-    cid = _next_id(s)
-    s.expect_cmd = -1  # the ping's answer is not waited for
-    out.append(("vehicle/command", Hold(cmd_id=cid, duration_s=0.0)))
+    # The first action waits for the ping's CommandDone (and the telemetry before it), whether the
+    # plan or the ping's answer comes first: both orders give the same outputs.
+    s.ping = _next_id(s)
+    out.append(("vehicle/command", Hold(cmd_id=s.ping, duration_s=0.0)))
     out.append(_status(s, "planning", f"mission {p.mission.name!r}: {len(s.goals)} goals"))
 
 
@@ -278,8 +283,8 @@ def _next_action(s: MissionState, now: float, out: Out) -> None:
         else:
             _finish(s, "aborted", f"plan ended away from the end base {end!r}", out)
         return
-    if s.tel is None:
-        s.phase = "ready"  # the ping's telemetry is not in yet: its arrival resumes us
+    if s.ping >= 0 or s.tel is None:
+        s.phase = "ready"  # the ping's answer is not in yet: its arrival resumes us
         return
     qid = _next_id(s)
     s.expect_query = qid

@@ -297,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         r = np.asarray(ta.ratios) if ta.ratios else np.asarray([math.inf])
         yes = {True: "yes", False: "**no**"}
         lines.append(
-            f"| {name} | {t_ms:g} | {yes[np.median(ta.cpu) * 1e3 <= t_ms]} | {yes[np.median(ta.times) * 1e3 <= t_ms]} "
+            f"| {name} | {t_ms:g} | {yes[bool(np.median(ta.cpu) * 1e3 <= t_ms)]} "
+            f"| {yes[bool(np.median(ta.times) * 1e3 <= t_ms)]} "
             f"| {med_r:g} | {yes[bool(np.median(r) <= med_r + 1e-12)]} | {max_r:g} | "
             f"{yes[bool(np.max(r) <= max_r + 1e-12)]} | {yes[ta.invalid == 0]} |"
         )

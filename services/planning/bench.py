@@ -5,9 +5,10 @@
 
 Goals are chosen reproducibly among the goals *feasible* at each health (the feasibility
 pre-check: from the best base with a full battery the drone can fly there, do it and reach
-the nearest base with the reserve): the candidate list is every take_image and pulverize goal
-of the map (agent A on odd-numbered regions, B on even), in map order, filtered, then
-`numpy.random.default_rng(1000 * n + round(100 * health))` picks n of them. A cell with fewer
+the nearest base with the reserve, from a base reachable from the start): the candidate list
+is every take_image and pulverize goal of the map (agent A on odd-numbered regions, B on
+even), in map order, filtered, then `numpy.random.default_rng(1000 * n + round(100 * health))`
+picks n of them. A cell with fewer
 feasible goals than n is reported as such. The fast engine runs every cell (median of
 --repeats runs); TAMER (hard cap) and Kairos anytime run a shorter grid, side by side.
 """
@@ -26,7 +27,7 @@ from harpia.schemas.geo import resolve_map
 from harpia.schemas.goals import Goal, MissionSpec
 from harpia.schemas.planning import Plan, PlanningProblem
 from harpia.services.paths.table import distance_table
-from harpia.services.planning.feasibility import need_pct
+from harpia.services.planning.feasibility import need_pct, reachable_bases
 from harpia.services.planning.portfolio import solve
 from harpia.services.planning.problem import goal_task, instance, problem_from_mission
 
@@ -44,6 +45,7 @@ class Cell:
     ok: bool
     makespan_s: float
     plan_s: float
+    cpu_s: float
     note: str = ""
 
 
@@ -61,29 +63,33 @@ def problem_for(map_name: str, n: int, health: float) -> tuple[PlanningProblem |
         fmap, prof, MissionSpec(name="probe", start=base, end=base, goals=cands), health, dists, cov
     )
     inst = instance(probe)
-    feasible = [g for g in cands if need_pct(inst, goal_task(g, prof))[0] <= 100.0]
+    reach = reachable_bases(inst)
+    feasible = [g for g in cands if need_pct(inst, goal_task(g, prof), reach)[0] <= 100.0]
     if len(feasible) < n:
         return None, len(feasible)
     rng = np.random.default_rng(1000 * n + round(100 * health))
     pick = sorted(int(k) for k in rng.choice(len(feasible), size=n, replace=False))
     goals = [feasible[k] for k in pick]
-    bases = sorted(fmap.bases)
-    end = bases[int(rng.integers(len(bases)))]
+    end = reach[int(rng.integers(len(reach)))]
     spec = MissionSpec(name=f"bench-{map_name}-{n}-{health}", start=base, end=end, goals=goals)
     return problem_from_mission(fmap, prof, spec, health, dists, cov), len(feasible)
 
 
-def run(p: PlanningProblem, engine: str, cap: float, repeats: int = 1) -> tuple[bool, float, float, str]:
+def run(p: PlanningProblem, engine: str, cap: float, repeats: int = 1) -> tuple[bool, float, float, float, str]:
+    """(ok, makespan, median wall s, median CPU s of this process, note)."""
     times: list[float] = []
+    cpus: list[float] = []
     r = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = solve(p, engine, cap)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     assert r is not None
+    wall, cpu = statistics.median(times), statistics.median(cpus)
     if isinstance(r, Plan):
-        return True, r.makespan_s, statistics.median(times), r.planner
-    return False, 0.0, statistics.median(times), f"{r.kind}: {r.reason}"
+        return True, r.makespan_s, wall, cpu, r.planner
+    return False, 0.0, wall, cpu, f"{r.kind}: {r.reason}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,10 +115,13 @@ def main(argv: list[str] | None = None) -> int:
                 if not args.no_external and n <= 6 and h == 1.0:
                     engines.append(("kairos", args.kairos_cap, 1))
                 for e, cap, reps in engines:
-                    ok, span, wall, note = run(p, e, cap, reps)
-                    cells.append(Cell(m, n, h, e, ok, span, wall, note))
-                    print(f"{m} n={n} h={h} {e}: ok={ok} makespan={span:.1f} s plan={wall:.3f} s {note}",
-                          file=sys.stderr, flush=True)
+                    ok, span, wall, cpu, note = run(p, e, cap, reps)
+                    cells.append(Cell(m, n, h, e, ok, span, wall, cpu, note))
+                    print(
+                        f"{m} n={n} h={h} {e}: ok={ok} makespan={span:.1f} s plan={wall:.3f} s {note}",
+                        file=sys.stderr,
+                        flush=True,
+                    )
     write(args, cells, feas)
     return 0
 
@@ -133,8 +142,8 @@ def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, flo
         "feasible goals per map and health (of 2 per region): "
         + ", ".join(f"{m} h={h}: {k}" for (m, h), k in sorted(feas.items())),
         "",
-        "| map | goals | health | engine | plan | makespan (s) | plan time (s) | vs best makespan |",
-        "|---|---|---|---|---|---|---|---|",
+        "| map | goals | health | engine | plan | makespan (s) | plan time (s) | fast CPU (s) | vs best makespan |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     best: dict[tuple[str, int, float], float] = {}
     for c in cells:
@@ -145,18 +154,27 @@ def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, flo
         b = best.get((c.map_name, c.n, c.health))
         ratio = f"{c.makespan_s / b:.3f}" if c.ok and b else "-"
         plan = "valid" if c.ok else c.note.replace("|", "/")
+        cpu = f"{c.cpu_s:.3f}" if c.engine == "fast" else "-"
         lines.append(
             f"| {c.map_name} | {c.n} | {c.health} | {c.engine} | {plan} | "
-            f"{c.makespan_s:.1f} | {c.plan_s:.3f} | {ratio} |"
+            f"{c.makespan_s:.1f} | {c.plan_s:.3f} | {cpu} | {ratio} |"
             if c.ok
-            else f"| {c.map_name} | {c.n} | {c.health} | {c.engine} | {plan} | - | {c.plan_s:.3f} | - |"
+            else f"| {c.map_name} | {c.n} | {c.health} | {c.engine} | {plan} | - | {c.plan_s:.3f} | {cpu} | - |"
         )
-    lines += ["", "## Fast engine: median plan time by goal count", "", "| goals | median (s) | max (s) | cells |",
-              "|---|---|---|---|"]
+    lines += [
+        "",
+        "## Fast engine: plan time by goal count (over the cells above)",
+        "",
+        "| goals | median wall (s) | max wall (s) | median CPU (s) | cells |",
+        "|---|---|---|---|---|",
+    ]
     for n in GOALS:
-        ts = [c.plan_s for c in cells if c.engine == "fast" and c.n == n and c.ok]
-        if ts:
-            lines.append(f"| {n} | {statistics.median(ts):.3f} | {max(ts):.3f} | {len(ts)} |")
+        fc = [c for c in cells if c.engine == "fast" and c.n == n and c.ok]
+        if fc:
+            ts, cs = [c.plan_s for c in fc], [c.cpu_s for c in fc]
+            lines.append(
+                f"| {n} | {statistics.median(ts):.3f} | {max(ts):.3f} | {statistics.median(cs):.3f} | {len(fc)} |"
+            )
     with open(args.out, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)

@@ -10,7 +10,7 @@ model; validate.py checks it with unified-planning's validator anyway.
 Search: A* with an admissible bound (task times + the cheapest way into every region left +
 the landing at the end + the recharge, refill and clean time the rest needs at least) and
 Pareto pruning on (time, battery) per discrete state: exact within the macro space. Beyond a
-node budget it returns the best plan of a beam search run first (anytime). Budgets count
+node budget it returns the best plan of beam searches run first (anytime). Budgets count
 nodes, not seconds, so that the same problem always gives the same plan (replay).
 """
 
@@ -223,6 +223,8 @@ class Domain:
         out: list[tuple[Op, ...]] = []
         for rc in (False, True) if s.battery < 100.0 else (False,):
             for rf in refills:
+                if rf and t.kind == "take_image" and not (rc or clean):
+                    continue  # a stop only to fill the tank for later: the later spray's own stop does it
                 opts: tuple[Op, ...] = (("recharge",),) if rc else ()
                 opts += (("refill", rf),) if rf else ()
                 opts += (("clean",),) if clean else ()
@@ -252,9 +254,9 @@ class Domain:
         for k in ks:
             r = self.tasks[k].region
             if s.loc == r and not s.landed:
-                self._add(s, (("task", str(k)),), out)
-                continue
-            self._add(s, (("go_to", r), ("task", str(k))), out)
+                self._add(s, (("task", str(k)),), out)  # already there (through a base if it must)
+            else:
+                self._add(s, (("go_to", r), ("task", str(k))), out)
             for b in self.i.bases:
                 pre: tuple[Op, ...] = () if (s.loc == b and s.landed) else (("go_to_base", b),)
                 r0 = self._run(s, pre)
@@ -371,19 +373,23 @@ def beam(dom: Domain, start: S, width: int, nearest: int = 0) -> _Node | None:
     return min(done, key=lambda n: n.g) if done else None
 
 
-def solve(
-    inst: Instance, max_successors: int = 60_000, beam_width: int = 6, exact_up_to: int = 8, nearest: int = 5
-) -> FastResult | None:
+# (nearest, width) of the beams run before A* (nearest 0: towards every goal left).
+SMALL_BEAMS = ((0, 6),)
+LARGE_BEAMS = ((5, 24), (0, 24), (0, 96))
+
+
+def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 6) -> FastResult | None:
     """The best plan found, or None when the macro space holds none.
 
-    max_successors bounds the A* work (successors generated; ~5 us each here): 120k is
-    about 0.6 s, in which A* proves the optimum up to ~8 goals."""
+    Up to exact_up_to goals: a narrow beam for an incumbent, then A* to the proven optimum
+    (budget 60k successors, ~5 us each). Beyond: wider beams (the anytime answer), then A*
+    with 10k successors, which rarely improves them but bounds the gap (FastResult.bound_s)."""
     dom = Domain(inst)
     start = initial_state(inst)
-    # Beyond exact_up_to goals, search only towards the nearest goals, with wider beams.
-    near = 0 if len(inst.tasks) <= exact_up_to else nearest
+    small = len(inst.tasks) <= exact_up_to
+    budget = max_successors if max_successors is not None else (60_000 if small else 10_000)
     best = None
-    for w in (beam_width,) if not near else (beam_width, 4 * beam_width):
+    for near, w in SMALL_BEAMS if small else LARGE_BEAMS:
         cand = beam(dom, start, w, near)
         if cand is not None and (best is None or cand.g < best.g):
             best = cand
@@ -401,11 +407,11 @@ def solve(
         if _done(dom, n.s):
             best, ub = n, n.g
             break
-        if generated >= max_successors:
+        if generated >= budget:
             exhausted = False
             break
         expanded += 1
-        succ = dom.successors(n.s, near)
+        succ = dom.successors(n.s)
         generated += len(succ)
         for s2, dur, ops in succ:
             g2 = n.g + dur
@@ -416,5 +422,5 @@ def solve(
     if best is None:
         return None
     steps = replay(dom, start, _ops(best))
-    optimal = exhausted and not near
+    optimal = exhausted
     return FastResult(steps, best.g, optimal, expanded, best.g if optimal else bound)

@@ -15,15 +15,37 @@ def _goal_label(t: Task) -> str:
     return t.kind if t.kind == "take_image" else f"pulverize_region ({t.agent})"
 
 
-def need_pct(inst: Instance, t: Task) -> tuple[float, float]:
-    """(battery % needed for goal t from the best base, % needed just to go there and back)."""
+def reachable_bases(inst: Instance) -> list[str]:
+    """Bases the drone can get to from its state: a first leg on the battery it has, then legs
+    between bases on full batteries (each landing with the base margin)."""
+    rate, v, climb = inst.discharge, inst.speed, inst.climb_s
+    takeoff = climb if inst.landed0 else 0.0
+    seen: list[str] = []
+    for b in inst.bases:
+        d = inst.d(inst.start, b)
+        if d is not None and (b == inst.start or inst.battery0 - rate * (takeoff + d / v + climb) >= inst.base_margin):
+            seen.append(b)
+    todo = list(seen)
+    while todo:
+        a = todo.pop()
+        for b in inst.bases:
+            d = inst.d(a, b)
+            if b not in seen and d is not None and 100.0 - rate * (2 * climb + d / v) >= inst.base_margin:
+                seen.append(b)
+                todo.append(b)
+    return sorted(seen)
+
+
+def need_pct(inst: Instance, t: Task, bases: list[str] | None = None) -> tuple[float, float]:
+    """(battery % goal t needs from the best of `bases` (default: all) on a full battery,
+    % needed just to fly there and be able to return)."""
     rate, v = inst.discharge, inst.speed
     home = inst.base_distance(t.region)
     if home is None:
         return math.inf, math.inf
     back = rate * (home / v + inst.climb_s)
     best = best_reach = math.inf
-    for b in inst.bases:
+    for b in inst.bases if bases is None else bases:
         d = inst.d(b, t.region)
         if d is None:
             continue
@@ -34,23 +56,31 @@ def need_pct(inst: Instance, t: Task) -> tuple[float, float]:
     return best, best_reach
 
 
+def _from_start(inst: Instance, t: Task) -> bool:
+    """Whether goal t can be done on the battery the drone has now, before any base."""
+    home = inst.base_distance(t.region)
+    d = inst.d(inst.start, t.region)
+    if home is None or d is None:
+        return False
+    rate, v = inst.discharge, inst.speed
+    leg = rate * ((inst.climb_s if inst.landed0 else 0.0) + d / v)
+    back = rate * (home / v + inst.climb_s)
+    return bool(leg + max(inst.region_margin, rate * inst.task_s(t) + back + inst.reserve) <= inst.battery0)
+
+
 def infeasible_reason(inst: Instance) -> str:
     """'' when no goal is ruled out; else one line naming the first goal that cannot be done."""
-    cap = 100.0
-    for t in inst.tasks:
-        need, reach = need_pct(inst, t)
-        if reach > cap:
-            return f"{t.region} is beyond range even from the nearest base"
-        if need > cap:
-            return f"{t.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
-    rate = inst.discharge
-    takeoff = inst.climb_s if inst.landed0 else 0.0
-    legs = [
-        rate * (d / inst.speed + takeoff + inst.climb_s) for b in inst.bases if (d := inst.d(inst.start, b)) is not None
-    ]
-    if not legs or (inst.battery0 - min(legs) < inst.base_margin and inst.start not in inst.bases):
+    bases = reachable_bases(inst)
+    if not bases:
         return f"the drone cannot reach a base from {inst.start} with {inst.battery0:.0f} % battery"
-    lonely_end = not any(inst.d(b, inst.end) is not None for b in inst.bases if b != inst.end)
-    if lonely_end and inst.start != inst.end and inst.d(inst.start, inst.end) is None:
-        return f"mission end {inst.end} cannot be reached"
+    if inst.end not in bases:
+        return f"mission end {inst.end} cannot be reached from {inst.start} within the battery"
+    for t in inst.tasks:
+        if _from_start(inst, t):
+            continue
+        need, reach = need_pct(inst, t, bases)
+        if reach > 100.0:
+            return f"{t.region} is beyond range even from the nearest base"
+        if need > 100.0:
+            return f"{t.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
     return ""

@@ -107,8 +107,8 @@ def instance(p: PlanningProblem) -> Instance:
     start = p.state.at or HERE
     if start == HERE and not any(HERE in k for k in dist):
         raise InputError(f"problem {p.problem_id}: state.at is empty but distances hold no row for {HERE!r}")
-    if start != HERE and start not in bases and start not in cov:
-        raise InputError(f"problem {p.problem_id}: state.at: unknown location {start!r}")
+    if start != HERE and start not in bases and start not in names:
+        raise InputError(f"problem {p.problem_id}: state.at: {start!r} is in no distance row")
     if p.mission.end not in bases:
         raise InputError(f"problem {p.problem_id}: mission.end: {p.mission.end!r} is not a base")
     tasks = remaining_tasks(p)

@@ -32,18 +32,21 @@ class External:
 
 
 def run(problem: PlanningProblem, engine: str, time_cap_s: float) -> External:
-    """Solve in a child process; killed at time_cap_s (wall clock)."""
+    """Solve in a child process. TAMER is killed at time_cap_s (wall clock). Kairos keeps to
+    its own timeout (time_cap_s less start-up) give or take its grounding and plan output,
+    seen to overrun by ~5 s on this loaded machine: it is killed at 1.25 x cap + 5 s."""
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}")
     inner = max(0.5, time_cap_s - STARTUP_S)
+    hard = time_cap_s if engine == "tamer" else 1.25 * time_cap_s + 5.0
     cmd = [sys.executable, "-m", "harpia.services.planning.tamer", engine, f"{inner:.3f}"]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     try:
         cp = subprocess.run(
-            cmd, input=msgspec.json.encode(problem), capture_output=True, timeout=time_cap_s, env=env, check=False
+            cmd, input=msgspec.json.encode(problem), capture_output=True, timeout=hard, env=env, check=False
         )
     except subprocess.TimeoutExpired:
-        return External("timeout", [], f"{engine} gave no plan within {time_cap_s:g} s")
+        return External("timeout", [], f"{engine} gave no plan within {hard:g} s")
     if cp.returncode != 0:
         last = (cp.stderr.decode(errors="replace").strip().splitlines() or ["?"])[-1]
         return External("error", [], f"{engine} exited with status {cp.returncode}: {last}")

@@ -219,14 +219,17 @@ def main(argv: list[str] | None = None) -> int:
         f"| GLOBAL_POSITION_INT sustained at --stream-hz 50 (Hz, wall) | {plain['pos_hz']:.1f} | "
         f"{signed['pos_hz']:.1f} |",
         "",
-        f"Signed / unsigned upload time: {signed['upload_ms'] / plain['upload_ms']:.2f}x.",
+        f"Signed / unsigned upload time: {signed['upload_ms'] / plain['upload_ms']:.2f}x. On this shared 2-core "
+        "machine upload times vary up to 4x between runs (three runs: unsigned 13-59 ms, signed 26-51 ms), so "
+        "the ratio is noise: signing costs one SHA-256 per packet. An upload is 100 request/item round trips "
+        "through the simulator's loop, which waits on the socket (select) between ticks.",
         "",
         "## Bridge (`harpia sim` --speedup 50, signed, -> bridge -> mesh)",
         "",
-        f"Harpia Telemetry published at --telemetry-hz 10 on the vehicle's clock: "
-        f"{bridge['tel_hz_wall']:.0f} messages per wall second, the vehicle's clock advancing "
-        f"{bridge['vehicle_s_per_wall_s']:.1f} s per wall second (bounded by the 50 Hz position stream "
-        "at speedup 50: one sample per 1 s of vehicle time at most 50 times a wall second).",
+        f"Harpia Telemetry out of the bridge: {bridge['tel_hz_wall']:.0f} messages per wall second while the "
+        f"vehicle's clock advanced {bridge['vehicle_s_per_wall_s']:.1f} s per wall second. Asked for 10 Hz on the "
+        "vehicle's clock, the bridge is bounded by its input: 50 GLOBAL_POSITION_INT per wall second, 1 s of "
+        "vehicle time apart at speedup 50, and it publishes one Telemetry per new position sample at most.",
         "",
     ]
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)

@@ -145,10 +145,8 @@ def test_hostile_payloads(payload: bytes) -> None:
         _decode(name, payload)
 
 
-# Found by this file: msgspec raises RecursionError (not DecodeError) on deep nesting, and the
-# runner catches only msgspec's errors, so one hostile message stops a service. Fix in
-# schemas/topics.py decode() (or services/mesh/bus.py decode_envelope): turn RecursionError into
-# msgspec.DecodeError. Remove the xfail marks then.
+# Found by this file: msgspec raises RecursionError (not DecodeError) on deep nesting, which once
+# stopped a service; schemas/topics.py decode() now turns it into msgspec.DecodeError.
 DEEP = [
     b"[" * 100_000,
     b'{"type": "telemetry", "x": ' + b"[" * 5000 + b"]" * 5000 + b"}",
@@ -159,7 +157,6 @@ DEEP = [
 ]
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError, reason="topics.decode lets RecursionError through")
 @pytest.mark.parametrize("payload", DEEP[1:], ids=["unknown_field", "nested_unknown_field"])
 def test_deeply_nested_payloads(payload: bytes) -> None:
     for name in TOPIC_NAMES:
@@ -261,7 +258,6 @@ def test_service_survives_a_core_error_and_goes_on() -> None:
     assert any("RuntimeError: core bug on purpose" in t for t in texts)
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError, reason="topics.decode lets RecursionError through")
 def test_service_survives_a_deeply_nested_message() -> None:
     hub = MemoryHub()
     svc, bus, _ = _service(hub)

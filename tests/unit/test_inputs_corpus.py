@@ -116,20 +116,9 @@ def test_map_check_cli_refuses_every_map_case(tmp_path: Path) -> None:
         assert r.stdout == ""
 
 
-# One case per fault family through `harpia plan` (each run imports the planner: keep it short).
-PLAN_SAMPLE = [
-    "mission_invalid_json.json",
-    "mission_unknown_region.json",
-    "mission_unknown_start.json",
-    "mission_duplicate_goals.json",
-    "mission_unknown_key.json",
-    "mission_non_utf8.json",
-    "mission_directory.json",
-    "profile_negative_rate.json",
-    "profile_unknown_key.json",
-    "profile_inf.toml",
-    "profile_bad_toml.toml",
-]
+# `harpia plan` imports the task planner (~2 s a process) before it reads its input, so only a
+# few cases go through it; `harpia run` below takes every mission and profile case.
+PLAN_SAMPLE = ["mission_unknown_region.json", "mission_non_utf8.json", "profile_inf.toml"]
 
 
 @pytest.mark.skipif(
@@ -169,18 +158,19 @@ def _cli_args(c: dict[str, Any], p: Path, cmd: str) -> list[str]:
 
 
 @pytest.mark.skipif(importlib.util.find_spec("harpia.services.mission.cli") is None, reason="harpia run not there yet")
-def test_run_cli_refuses_every_mission_and_profile_case(tmp_path: Path) -> None:
-    jobs = []
+def test_run_cli_refuses_every_mission_and_profile_case(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The `harpia` entry point's main() in this process (a process per case costs too much CPU on
+    # a shared 2-core machine); test_plan_cli_... above runs real processes on a sample.
+    from harpia.cli import main
+
     for c in CASES:
         if c["kind"] not in ("mission", "profile"):
             continue
         p = materialize(c, tmp_path)
-        # Only input the loaders refuse goes to a real `harpia run`: accepted input would fly a mission.
+        # Only input the loaders refuse goes to `harpia run`: accepted input would fly a mission.
         with pytest.raises(InputError):
             load(c, p)
-        jobs.append((c, [*_cli_args(c, p, "run"), "--out", str(tmp_path / "runs"), "--timeout", "5"]))
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        results = list(pool.map(lambda j: _run(j[1]), jobs))
-    for (c, _), r in zip(jobs, results, strict=True):
-        _assert_clean(r, c)
+        rc = main([*_cli_args(c, p, "run"), "--out", str(tmp_path / "runs"), "--timeout", "5"])
+        out = capsys.readouterr()
+        _assert_clean(subprocess.CompletedProcess([], rc, out.out, out.err), c)
     assert not (tmp_path / "runs").exists()  # refused before anything started

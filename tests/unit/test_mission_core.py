@@ -11,7 +11,7 @@ from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.goals import Goal, GoalAdd, GoalEvent, MissionSpec
-from harpia.schemas.mission import ActionDispatch, ActionFeedback, MissionSummary
+from harpia.schemas.mission import ActionDispatch, ActionFeedback, LogMessage, MissionSummary
 from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.planning import DroneState, Plan, PlanAction, PlanFailure, PlanningProblem
 from harpia.schemas.telemetry import GeofenceViolation, Telemetry
@@ -67,8 +67,9 @@ def _only(out: list[tuple[str, Any]], tp: type) -> Any:
 
 def _start(d: Driver, goals: list[Goal], events: list[GoalEvent] | None = None) -> None:
     out = d.feed("planning/problem", _problem(goals, events))
-    assert isinstance(_only(out, Hold), Hold)  # the ping for the vehicle's state
+    ping = _only(out, Hold)  # the ping for the vehicle's state
     d.feed("vehicle/telemetry", _tel(0.0, 100.0))
+    d.feed("vehicle/reply", CommandDone(cmd_id=ping.cmd_id, ok=True))
 
 
 def test_full_action_cycle_take_image_then_home() -> None:
@@ -216,6 +217,17 @@ def test_replan_uses_the_fault_estimate_and_same_plan_twice_returns() -> None:
     # landed at a base already: the mission ends there, aborted, naming why
     summary = _only(out, MissionSummary)
     assert summary.status == "aborted" and "same plan" in summary.reason and summary.replans == 2
+
+
+def test_plan_before_the_pings_answer_waits_for_it() -> None:
+    d = Driver()
+    ping = _only(d.feed("planning/problem", _problem([Goal(action="take_image", region="region_1")])), Hold)
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]))
+    assert [m for _, m in d.feed("planning/plan", plan) if not isinstance(m, LogMessage)] == []
+    assert d.s.phase == "ready"
+    assert d.feed("vehicle/telemetry", _tel(0.0, 100.0)) == []
+    q = _only(d.feed("vehicle/reply", CommandDone(cmd_id=ping.cmd_id, ok=True)), FaultQuery)
+    assert q.battery_pct == 100.0 and q.next_index == 0
 
 
 def test_infeasible_initial_problem_is_reported_not_flown() -> None:

@@ -135,3 +135,40 @@ def test_selector_model_is_data_and_fast() -> None:
         choice = selector.choose(cm, o, d, 50.0)
     assert (time.perf_counter() - t0) / 50 < 0.005  # target < 1 ms; slack for a loaded machine
     assert choice in m.classes
+
+
+def test_labels_follow_equations_13_to_16() -> None:
+    from harpia.services.paths.train import BATTERY, label
+
+    def row(pair: str, straight: float, **runs: dict[str, float] | None) -> dict[str, object]:
+        return {"pair": pair, "crossed": 1, "straight": straight, **runs}
+
+    rows = [
+        # Pair a: rrt is as short as hga and much faster -> rrt; pfp has no route and never wins.
+        row("a", 100.0, hga={"t": 0.5, "l": 110.0, "q": 4}, rrt={"t": 0.01, "l": 110.0, "q": 4}, pfp=None),
+        # Pair b: all equal -> the tie goes to the first of hga, rrt, pfp.
+        row(
+            "b",
+            100.0,
+            hga={"t": 0.0, "l": 100.0, "q": 2},
+            rrt={"t": 0.0, "l": 100.0, "q": 2},
+            pfp={"t": 0.0, "l": 100.0, "q": 2},
+        ),
+        # Pair c: pfp much shorter (and the only difference) -> pfp.
+        row(
+            "c",
+            100.0,
+            hga={"t": 0.1, "l": 300.0, "q": 3},
+            rrt={"t": 0.1, "l": 300.0, "q": 3},
+            pfp={"t": 0.1, "l": 120.0, "q": 3},
+        ),
+    ]
+    out = label(rows)
+    assert len(out) == 3 * len(BATTERY)
+    got = {(d["pair"], d["battery"]): d["label"] for d in out}
+    assert all(got[("a", b)] == "rrt" for b in BATTERY)
+    assert all(got[("b", b)] == "hga" for b in BATTERY)
+    assert all(got[("c", b)] == "pfp" for b in BATTERY)
+    # The fitness is a sum of five terms each normalised to [0, 1].
+    assert all(0.0 <= f <= 5.0 for d in out for f in d["fit"].values())
+    assert "pfp" not in next(d for d in out if d["pair"] == "a")["fit"]

@@ -165,3 +165,26 @@ def test_distance_rows_are_symmetric_and_the_shorter_wins() -> None:
         }
     )
     assert instance(p2).d("base_1", "region_1") == 800.0
+
+
+def test_unknown_start_location_is_bad_input() -> None:
+    st = DroneState(at="region_9", lon=0.0, lat=0.0, battery_pct=50.0, airborne=True)
+    r = solve(line_problem(XS, [image("region_1")], state=st))
+    assert isinstance(r, PlanFailure) and r.kind == "invalid_input" and "region_9" in r.reason
+
+
+def test_start_at_an_uncovered_location_plans_from_it() -> None:
+    # The drone hovers over a point that has routes but no coverage (neither base nor goal region).
+    p = line_problem(XS, [image("region_1")])
+    st = DroneState(at="region_2", lon=0.0, lat=0.0, battery_pct=60.0, airborne=True)
+    cov = [c for c in p.coverage if c.region != "region_2"]
+    p2 = PlanningProblem(**{**{f: getattr(p, f) for f in p.__struct_fields__}, "coverage": cov, "state": st})
+    r = plan_of(p2)
+    assert r.actions[0].name == "go_to" and r.actions[0].args == ["region_2", "region_1"]
+
+
+def test_at_the_goal_region_with_a_wrong_tank_it_goes_to_refill_and_comes_back() -> None:
+    st = DroneState(at="region_1", lon=0.0, lat=0.0, battery_pct=80.0, airborne=True, tank_agent="B", tank_loads=3)
+    r = plan_of(line_problem(XS, [spray("region_1", "A")], state=st))
+    assert names(r)[:3] == ["go_to_base", "recharge_input", "go_to"]
+    assert r.actions[1].args[1] == "A" and r.actions[2].args[1] == "region_1"

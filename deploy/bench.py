@@ -65,7 +65,8 @@ class RawClient:
         self.session = open_session(make_config("client", [ep]), ep)
         self.pub = self.session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
         self.inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
-        # A callback into a queue: what our Bus does too, so the difference is our layer's own work.
+        # A callback into a queue, read by this thread: what our Bus does too, so that the
+        # difference is our layer's own work.
         self.sub = self.session.declare_subscriber(PONG, lambda s: self.inbox.put(s.payload.to_bytes()))
 
     def ping(self, payload: bytes) -> None:

@@ -8,7 +8,8 @@ has seen that seq the query waits, and the decision then uses the estimate as it
 seq (a short history is kept), so the answer does not depend on how the two topics interleave.
 
 Decision, in order:
- 1. airborne and battery <= abort_pct                               -> return
+ 1. airborne and battery <= abort_pct                               -> return (continue when the
+    next action is the plan's own go_to_base and can land with the reserve)
  2. next action safe (it can still end at a base with the reserve: P >= safe_p, and Table 2 says
     >= 0.5 for a flying action) and (the plan lands with the reserve, P >= replan_p, or the
     estimate agrees with the plan, so a replan would give the same plan)   -> continue
@@ -185,6 +186,11 @@ def decide(state: FaultState, q: FaultQuery, now: float) -> tuple[FaultState, Fa
         return st, d
 
     if airborne and q.battery_pct <= q.abort_pct:
+        # The abort rule sends the drone to a base; when the plan's next leg already does that and
+        # can land with the reserve, flying it is the return (the planner's 15 % region margin
+        # lets plans reach this band on their way home).
+        if nxt == "go_to_base" and ans.p_reach >= p.safe_p:
+            return out("continue", f"battery {q.battery_pct:.1f}% <= abort {q.abort_pct:.0f}%: the next leg returns to base")
         return out("return", f"battery {q.battery_pct:.1f}% <= abort {q.abort_pct:.0f}% while airborne")
     if not q.remaining:
         return out("continue", "no action left")

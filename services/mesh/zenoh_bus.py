@@ -71,7 +71,7 @@ class ZenohBus:
         self.session = open_session(conf, endpoint)
         # SimpleQueue (C): put() wakes the reader without a Python-level mutex hand-off, which
         # measurably shortens the callback-thread -> service-loop hop.
-        self.inbox: queue.SimpleQueue[Envelope] = queue.SimpleQueue()
+        self.inbox: queue.SimpleQueue[Envelope | zenoh.Sample] = queue.SimpleQueue()
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._subs: list[zenoh.Subscriber[Any]] = []
         self._keys: set[str] = set()  # registry keys wanted, filtered from one subscriber per uav
@@ -96,11 +96,19 @@ class ZenohBus:
 
     def publish(self, topic: reg.Topic, msg: msgspec.Struct, uav: str | None = None) -> None:
         key = topic.key(uav or self.uav)
-        self._publisher(key, topic).put(reg.encode(msg))
+        payload = reg.encode(msg)
+        self._publisher(key, topic).put(payload)
+        self._deliver_own(key, payload)
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         r = reg.split_key(key)
         self._publisher(key, r[1] if r else None).put(payload)
+        self._deliver_own(key, payload)
+
+    def _deliver_own(self, key: str, payload: bytes) -> None:
+        # A bus reads its own publications on the keys it subscribed, as the MemoryBus does.
+        if key in self._keys:
+            self.inbox.put(Envelope(key, payload))
 
     def subscribe(self, topic: reg.Topic, uav: str | None = None) -> None:
         """Receive a registry topic. All topics of one drone come through ONE wildcard subscriber
@@ -112,21 +120,31 @@ class ZenohBus:
         self._keys.add(topic.key(u))
         if u not in self._wild:
             self._wild.add(u)
-            self._subs.append(self.session.declare_subscriber(f"harpia/{u}/**", self._on_filtered))
-
-    def _on_filtered(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if key in self._keys:
-            self.inbox.put(Envelope(key, sample.payload.to_bytes()))
+            # Remote samples only: this bus's own publications are put into the inbox by publish()
+            # itself; letting Zenoh loop them back costs a Zenoh-thread callback per message that
+            # fights the service loop for the GIL (measured: 2-4x lower echo throughput). The
+            # callback is the queue's own C `put` (no Python frame on Zenoh's thread, the shortest
+            # GIL hold); recv() filters by key on the loop thread.
+            remote = zenoh.Locality.REMOTE
+            sub = self.session.declare_subscriber(f"harpia/{u}/**", self.inbox.put, allowed_origin=remote)
+            self._subs.append(sub)
 
     def subscribe_raw(self, key_expr: str) -> None:
         self._subs.append(self.session.declare_subscriber(key_expr, self._on_sample))
 
     def recv(self, timeout: float) -> Envelope | None:
-        try:
-            return self.inbox.get(timeout=timeout) if timeout > 0 else self.inbox.get_nowait()
-        except queue.Empty:
-            return None
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                item = self.inbox.get(timeout=left) if left > 0 else self.inbox.get_nowait()
+            except queue.Empty:
+                return None
+            if isinstance(item, Envelope):  # own publications, subscribe_raw: already envelopes
+                return item
+            key = str(item.key_expr)  # a Sample from a drone's wildcard: only the keys asked for
+            if key in self._keys:
+                return Envelope(key, item.payload.to_bytes())
 
     def declare_token(self, name: str) -> None:
         self._tokens.append(self.session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/{name}"))

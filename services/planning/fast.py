@@ -223,8 +223,6 @@ class Domain:
         out: list[tuple[Op, ...]] = []
         for rc in (False, True) if s.battery < 100.0 else (False,):
             for rf in refills:
-                if rf and t.kind == "take_image" and not (rc or clean):
-                    continue  # a stop only to fill the tank for later: the later spray's own stop does it
                 opts: tuple[Op, ...] = (("recharge",),) if rc else ()
                 opts += (("refill", rf),) if rf else ()
                 opts += (("clean",),) if clean else ()

@@ -120,3 +120,16 @@ def test_liveliness_shows_a_service_coming_and_going(mesh: tuple[str, Path]) -> 
             p.kill()
             assert wait_until(lambda: ("uav1/blink", False) in events, 3.0)
         assert "uav1/blink" not in bus.live_services(timeout=0.5)
+
+
+def test_own_publications_arrive_once_and_other_sessions_see_them(mesh: tuple[str, Path]) -> None:
+    ep, _ = mesh
+    with ZenohBus(endpoint=ep) as a, ZenohBus(endpoint=ep) as b:
+        for bus in (a, b):
+            bus.subscribe(reg.topic("vehicle/command"))
+        time.sleep(0.3)  # subscriptions reach the router
+        for i in range(5):
+            a.publish(reg.topic("vehicle/command"), Arm(cmd_id=i))
+        got_a, got_b = collect(a, time.monotonic() + 0.5), collect(b, time.monotonic() + 0.5)
+        assert [m.cmd_id for m in got_a] == list(range(5))  # like the MemoryBus: own messages, once
+        assert [m.cmd_id for m in got_b] == list(range(5))

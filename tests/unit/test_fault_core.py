@@ -145,7 +145,13 @@ def test_abort_and_reserve_give_return() -> None:
     d = Drone(1.0)
     d.soc = 19.5
     d.tel()
-    assert d.ask("p1", legs(1, 5.0, start=19.5), 0).decision == "return"
+    # at the abort level with a region still ahead: return
+    assert d.ask("p1", legs(2, 5.0, start=19.5), 0).decision == "return"
+    # ... but when the next leg is the plan's own flight to a base and it lands with the reserve,
+    # flying it is the return
+    home = d.ask("p0", legs(1, 5.0, start=19.5), 0)
+    assert home.decision == "continue" and "returns to base" in home.reason
+    assert d.ask("p9", legs(1, 16.0, start=19.5), 0).decision == "return"  # would land at 3.5 %
     d2 = Drone(1.0)
     plan = legs(3, 30.0)
     for a in plan[:2]:

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import platform
 import queue
@@ -37,23 +38,30 @@ from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.testing import endpoint, free_port, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config, open_session
 
-PING, PONG = "bench/raw/ping", "bench/raw/pong"
-
 
 # ---- the raw side ---------------------------------------------------------------------------
-def raw_echo(ep: str, seconds: float) -> int:
-    """The raw echo process: answer every ping from the subscriber callback, bytes untouched."""
+def raw_echo(ep: str, seconds: float, loop: bool) -> int:
+    """The raw echo process: bytes untouched, answered from Zenoh's callback thread, or (`loop`)
+    handed to one loop thread first, the threading model of our runner."""
     import signal
     import threading
 
+    name = "rawloop" if loop else "raw"
     done = threading.Event()
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: done.set())
     with open_session(make_config("client", [ep]), ep) as session:
-        pub = session.declare_publisher(PONG, congestion_control=zenoh.CongestionControl.BLOCK)
-        sub = session.declare_subscriber(PING, lambda s: pub.put(s.payload))
-        token = session.liveliness().declare_token("harpia/@live/bench/raw")  # dropped = undeclared
-        done.wait(seconds)
+        pub = session.declare_publisher(f"bench/{name}/pong", congestion_control=zenoh.CongestionControl.BLOCK)
+        inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
+        sub = session.declare_subscriber(f"bench/{name}/ping", inbox.put if loop else (lambda s: pub.put(s.payload)))
+        token = session.liveliness().declare_token(f"harpia/@live/bench/{name}")  # dropped = undeclared
+        deadline = time.monotonic() + seconds
+        while not done.is_set() and time.monotonic() < deadline:
+            if not loop:
+                done.wait(0.2)
+                continue
+            with contextlib.suppress(queue.Empty):
+                pub.put(inbox.get(timeout=0.1).payload.to_bytes())
         token.undeclare()
         sub.undeclare()
         pub.undeclare()
@@ -61,20 +69,21 @@ def raw_echo(ep: str, seconds: float) -> int:
 
 
 class RawClient:
-    def __init__(self, ep: str) -> None:
+    def __init__(self, ep: str, name: str) -> None:
         self.session = open_session(make_config("client", [ep]), ep)
-        self.pub = self.session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
-        self.inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
-        # A callback into a queue, read by this thread: what our Bus does too, so that the
-        # difference is our layer's own work.
-        self.sub = self.session.declare_subscriber(PONG, lambda s: self.inbox.put(s.payload.to_bytes()))
+        block = zenoh.CongestionControl.BLOCK
+        self.pub = self.session.declare_publisher(f"bench/{name}/ping", congestion_control=block)
+        self.inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
+        # A callback into a queue, read by this thread: what our Bus does too, so that the client
+        # sides are alike and the difference is on the echo's side.
+        self.sub = self.session.declare_subscriber(f"bench/{name}/pong", self.inbox.put)
 
     def ping(self, payload: bytes) -> None:
         self.pub.put(payload)
 
     def pong(self, timeout: float) -> bytes | None:
         try:
-            return self.inbox.get(timeout=timeout)
+            return self.inbox.get(timeout=timeout).payload.to_bytes()
         except queue.Empty:
             return None
 
@@ -125,9 +134,17 @@ def throughput(send: Callable[[int], None], recv_one: Callable[[], bool], n: int
     return n / dt
 
 
+def raw_throughput(c: RawClient, payload: bytes, n: int) -> float:
+    return throughput(lambda i: c.ping(payload), lambda: c.pong(5.0) is not None, n)
+
+
 def pct(xs: list[float], q: float) -> float:
     s = sorted(xs)
     return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def stats(xs: list[float]) -> dict[str, float]:
+    return {"p50": pct(xs, 0.5), "p99": pct(xs, 0.99), "mean": statistics.fmean(xs)}
 
 
 def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dict[str, Any]:
@@ -137,51 +154,49 @@ def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dic
         with (
             service_process(echo_cmd, tmp / "echo.log"),
             service_process(raw_cmd, tmp / "raw.log"),
+            service_process([*raw_cmd, "--loop"], tmp / "rawloop.log"),
             ZenohBus(endpoint=ep) as bus,
         ):
             bus.subscribe(reg.topic("vehicle/reply"))
-            if bus.wait_for({"uav1/bench", "bench/raw"}, 15.0):
+            if bus.wait_for({"uav1/bench", "bench/raw", "bench/rawloop"}, 15.0):
                 raise HarpiaError("echo processes did not come up")
-            raw = RawClient(ep)
+            raws = {"raw": RawClient(ep, "raw"), "rawloop": RawClient(ep, "rawloop")}
             try:
                 payload = reg.encode(Arm(cmd_id=123456))
-                ours: list[float] = []
-                rawl: list[float] = []
+                lat: dict[str, list[float]] = {"ours": [], "raw": [], "rawloop": []}
                 round_trips_ours(bus, 200, 0)  # warm-up: publishers declared, caches hot
-                round_trips_raw(raw, payload, 200)
+                for c in raws.values():
+                    round_trips_raw(c, payload, 200)
                 next_id = 1000
-                ratios = []  # per round: both sides saw the same load
+                ratios = []  # per round: all sides saw the same load
                 for _ in range(rounds):
                     a = round_trips_ours(bus, per_round, next_id)
                     next_id += per_round
-                    b = round_trips_raw(raw, payload, per_round)
-                    ours += a
-                    rawl += b
+                    b = round_trips_raw(raws["raw"], payload, per_round)
+                    lat["ours"] += a
+                    lat["raw"] += b
+                    lat["rawloop"] += round_trips_raw(raws["rawloop"], payload, per_round)
                     ratios.append(pct(a, 0.5) / pct(b, 0.5))
                 cmd = reg.topic("vehicle/command")
-                tp_ours, tp_raw = [], []
+                tput: dict[str, list[float]] = {k: [] for k in lat}
                 for _ in range(3):
-                    tp_ours.append(
+                    tput["ours"].append(
                         throughput(
                             lambda i: bus.publish(cmd, Arm(cmd_id=i)),
                             lambda: (e := bus.recv(5.0)) is not None and decode_envelope(e) is not None,
                             n_tput,
                         )
                     )
-                    tp_raw.append(throughput(lambda i: raw.ping(payload), lambda: raw.pong(5.0) is not None, n_tput))
+                    for k, c in raws.items():
+                        tput[k].append(raw_throughput(c, payload, n_tput))
             finally:
-                raw.close()
-    return {
-        "payload_bytes": len(payload),
-        "n": len(ours),
-        "ours": {"p50": pct(ours, 0.5), "p99": pct(ours, 0.99), "mean": statistics.fmean(ours)},
-        "raw": {"p50": pct(rawl, 0.5), "p99": pct(rawl, 0.99), "mean": statistics.fmean(rawl)},
-        "tput_ours": statistics.median(tp_ours),
-        "tput_raw": statistics.median(tp_raw),
-        "n_tput": n_tput,
-        "round_ratio": statistics.median(ratios),
-        "rounds": rounds,
-    }
+                for c in raws.values():
+                    c.close()
+    out: dict[str, Any] = {k: stats(v) for k, v in lat.items()}
+    out |= {f"tput_{k}": statistics.median(v) for k, v in tput.items()}
+    out |= {"payload_bytes": len(payload), "n": len(lat["ours"]), "n_tput": n_tput}
+    out |= {"round_ratio": statistics.median(ratios), "rounds": rounds}
+    return out
 
 
 def echo_mesh(n: int) -> LauncherConfig:
@@ -241,7 +256,7 @@ def fmt_runs(runs: Any) -> str:
 
 
 def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
-    o, r = rt["ours"], rt["raw"]
+    o, r, rl = rt["ours"], rt["raw"], rt["rawloop"]
     ratio50, ratio99 = o["p50"] / r["p50"], o["p99"] / r["p99"]
     lines = [
         "# Mesh benchmark",
@@ -258,15 +273,21 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         f"{rt['n']} round trips each, interleaved in rounds; payload {rt['payload_bytes']} B "
         "(an `Arm` command as msgspec JSON). *Ours*: ZenohBus publish -> echo service (runner.Service: "
         "decode, core, stamp, encode, publish) -> ZenohBus recv + decode. *Raw*: the same bytes through "
-        "plain Zenoh sessions, echoed from the subscriber callback.",
+        "plain Zenoh sessions, echoed from the subscriber callback (the fastest raw echo), and echoed "
+        "from one loop thread fed by the callback (the runner's threading model, without our code).",
         "",
         "| path | p50 | p99 | mean | msg/s (round trips, pipelined) |",
         "|---|---|---|---|---|",
         f"| ours (msgspec + Bus + runner) | {us(o['p50'])} | {us(o['p99'])} | {us(o['mean'])} "
         f"| {rt['tput_ours']:,.0f} |",
-        f"| raw Zenoh bytes | {us(r['p50'])} | {us(r['p99'])} | {us(r['mean'])} | {rt['tput_raw']:,.0f} |",
-        f"| ratio ours / raw | {ratio50:.2f}x | {ratio99:.2f}x | {o['mean'] / r['mean']:.2f}x | "
+        f"| raw Zenoh bytes, echo in the callback | {us(r['p50'])} | {us(r['p99'])} | {us(r['mean'])} "
+        f"| {rt['tput_raw']:,.0f} |",
+        f"| raw Zenoh bytes, echo from one loop thread | {us(rl['p50'])} | {us(rl['p99'])} | {us(rl['mean'])} "
+        f"| {rt['tput_rawloop']:,.0f} |",
+        f"| **ratio ours / raw (callback)** | {ratio50:.2f}x | {ratio99:.2f}x | {o['mean'] / r['mean']:.2f}x | "
         f"{rt['tput_raw'] / rt['tput_ours']:.2f}x slower |",
+        f"| ratio ours / raw (loop thread) | {o['p50'] / rl['p50']:.2f}x | {o['p99'] / rl['p99']:.2f}x "
+        f"| {o['mean'] / rl['mean']:.2f}x | {rt['tput_rawloop'] / rt['tput_ours']:.2f}x slower |",
         "",
         f"Median over the {rt['rounds']} rounds of (ours p50 / raw p50 in that round): "
         f"**{rt['round_ratio']:.2f}x**.",
@@ -294,6 +315,11 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "msgspec decode + core + stamp + encode cost ~3 µs per message (measured in-process); the rest "
         "is the wake-up of the loop thread, which grows with the machine's load (other helpers' test runs "
         "shared the 2 cores).",
+        "- What the Bus does to stay close to raw: its one subscriber per drone hands Zenoh's thread "
+        "nothing but the queue's C `put` (the key filter runs on the loop thread), and takes remote "
+        "samples only, delivering its own publications itself. Before that (a Python filter callback "
+        "that also saw the bus's own publications loop back) the same benchmark gave 17-34k msg/s and "
+        "p50 ratios of 1.2-2.0x.",
         "- Throughput: pipelined, the loop's per-message Python work (callback, queue, decode, step, "
         "stamp, encode, publish) bounds the rate; the raw echo does a single `put` per message.",
         "- Start-up: processes start in parallel; the slowest service sets the figure. Echo meshes "
@@ -314,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(prog="python -m harpia.deploy.bench")
     ap.add_argument("--raw-echo", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--loop", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--endpoint", default="", help=argparse.SUPPRESS)
     ap.add_argument("--rounds", type=int, default=40)
     ap.add_argument("--per-round", type=int, default=150)
@@ -323,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs/bench/mesh.md")
     args = ap.parse_args(args_in)
     if args.raw_echo:
-        return raw_echo(args.endpoint, 600.0)
+        return raw_echo(args.endpoint, 600.0, args.loop)
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="harpia-bench-") as d:

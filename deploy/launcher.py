@@ -375,16 +375,16 @@ def main(argv: list[str] | None = None, prog: str = "harpia up") -> int:
     ap = ArgParser(prog=prog, description="Start the Harpia mesh and keep it up until Ctrl-C/SIGTERM.")
     ap.add_argument("--config", default=None, help="launcher config (TOML); default: the shipped harpia.toml")
     ap.add_argument("--log-dir", default=None, help="write each service's output to DIR/<name>.log")
-    for opt in ("map", "drone", "health", "seed", "uav", "endpoint"):
-        ap.add_argument(f"--{opt}", default=None, help=f"override the config's {opt}")
+    for opt, kind in (("map", str), ("drone", str), ("health", float), ("seed", int), ("uav", str), ("endpoint", str)):
+        ap.add_argument(f"--{opt}", type=kind, default=None, help=f"override the config's {opt}")
     args = ap.parse_args(argv)
 
     def body() -> int:
         cfg = load_config(args.config)
         overrides: dict[str, Any] = {}
-        for key, conv in (("map", str), ("drone", str), ("health", float), ("seed", int)):
+        for key in ("map", "drone", "health", "seed"):
             if getattr(args, key) is not None:
-                overrides[key] = conv(getattr(args, key))
+                overrides[key] = getattr(args, key)
         for key in ("uav", "endpoint"):
             if getattr(args, key) is not None:
                 overrides[f"mesh.{key}"] = getattr(args, key)

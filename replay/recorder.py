@@ -180,12 +180,30 @@ class _Stop:
         self.set = True
 
 
+COUNTS_KEY = "harpia/{uav}/@recorder/counts"
+
+
+def _declare_counts(bus: Bus, rec: Recorder, uav: str) -> Any:
+    """A queryable answering how many messages were written per channel, so that `harpia run`
+    can wait until the mission's summary is in the file before it stops the recorder."""
+    session = getattr(bus, "session", None)
+    if session is None:
+        return None
+    key = COUNTS_KEY.format(uav=uav)
+
+    def answer(query: Any) -> None:
+        query.reply(key, msgspec.json.encode(dict(rec.w.counts)))
+
+    return session.declare_queryable(key, answer)
+
+
 def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf")) -> None:
     """Subscribe, declare liveliness, and run the FIFO loop until a signal or the deadline."""
     for t in reg.TOPICS:
         if t.recorded:
             bus.subscribe(t, uav)  # one ordered wildcard subscriber, filtered by key
     stop = _Stop()
+    counts_q = _declare_counts(bus, rec, uav)
     bus.declare_token(f"{uav}/{SERVICE}")
     inbox = getattr(bus, "inbox", None)  # ZenohBus's queue: its depth shows how far behind we run
     st = rec.stats
@@ -215,6 +233,8 @@ def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf"))
             if env is not None:
                 rec.on_envelope(env)
         st.wall_last = time.monotonic()
+    if counts_q is not None:
+        counts_q.undeclare()
     # Keep what already arrived: drain the inbox before finishing the file.
     env = bus.recv(0)
     while env is not None:

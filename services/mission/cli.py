@@ -156,6 +156,8 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
                 MissionStart(mission=spec, assumed_health=args.assumed_health, engine=args.engine, uav=args.uav),
             )
             summary = _wait(bus, args.timeout, say)
+            if summary is not None:
+                _wait_recorded(bus, args.uav, "mission/status", summary.seq + 1, 10.0)
     wall = time.monotonic() - t0
     if summary is None:
         raise MeshError(f"no mission summary within {args.timeout:.0f} s (recording: {mcap})")
@@ -195,6 +197,21 @@ def _wait(bus: Any, timeout: float, say: Any) -> MissionSummary | None:
                 say(line.rstrip())
                 last = line
     return None
+
+
+def _wait_recorded(bus: Any, uav: str, name: str, count: int, timeout: float) -> None:
+    """Wait (bounded) until the recorder has written `count` messages of a topic, so that
+    stopping the mesh does not cut the summary out of the recording."""
+    from harpia.replay.recorder import COUNTS_KEY
+
+    key, want = COUNTS_KEY.format(uav=uav), topic(name).key(uav)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for reply in bus.session.get(key, timeout=1.0):
+            if reply.ok is not None and msgspec.json.decode(reply.ok.payload.to_bytes()).get(want, 0) >= count:
+                return
+        time.sleep(0.02)
+    print(f"harpia run: warning: the recorder did not confirm {name} within {timeout:g} s", file=sys.stderr)
 
 
 def summary_json(s: MissionSummary, wall: float, mcap: str) -> dict[str, Any]:

@@ -80,11 +80,20 @@ def test_services_do_not_outlive_a_killed_launcher(up: tuple[subprocess.Popen[by
     assert wait_until(lambda: not any(pid_alive(k) for k in kids), 5.0)
 
 
-def test_bad_config_is_exit_2_with_one_line(tmp_path: Path) -> None:
-    cfg = tmp_path / "bad.toml"
-    cfg.write_text('[mission]\nhealth = 3.0\n')
-    r = subprocess.run(
-        [sys.executable, "-m", "harpia", "up", "--config", str(cfg)], capture_output=True, text=True, timeout=20
-    )
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["--config", "{bad}"], "mission.health"),
+        (["--config", "{missing}"], "cannot read"),
+        (["--health", "abc"], "--health"),
+        (["--seed", "-3"], "mission.seed"),
+        (["--endpoint", "nowhere"], "mesh.endpoint"),
+    ],
+)
+def test_bad_input_is_exit_2_with_one_line(tmp_path: Path, args: list[str], names: str) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mission]\nhealth = 3.0\n")
+    argv = [a.format(bad=bad, missing=tmp_path / "none.toml") for a in args]
+    r = subprocess.run([sys.executable, "-m", "harpia", "up", *argv], capture_output=True, text=True, timeout=20)
     assert r.returncode == 2
-    assert r.stderr.strip().count("\n") == 0 and "mission.health" in r.stderr and "Traceback" not in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and names in r.stderr and "Traceback" not in r.stderr

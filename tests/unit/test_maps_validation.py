@@ -23,7 +23,7 @@ from harpia.schemas.frame import EnuFrame
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-CONTRACTS = Path("/work/shared/contracts")
+CONTRACTS = Path(__file__).parent.parent / "fixtures" / "contracts"
 SHIPPED = ["farm", "campus", "campus_field"]
 LON0, LAT0 = -47.9, -22.0
 

@@ -24,7 +24,7 @@ from harpia.schemas.topics import decode, encode, topic
 from harpia.services.paths.cli import main as cli_main
 from harpia.services.paths.core import make_core
 
-CONTRACT = Path("/work/shared/contracts/path-output.schema.json")
+CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "path-output.schema.json"
 
 
 @pytest.fixture(scope="module")

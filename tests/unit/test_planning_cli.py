@@ -11,7 +11,7 @@ import pytest
 from harpia.pddl import domain_text
 from harpia.services.planning.cli import main
 
-CONTRACT = Path("/work/shared/contracts/plan-output.schema.json")
+CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "plan-output.schema.json"
 MISSION = {
     "name": "campus-two",
     "start": "base_1",

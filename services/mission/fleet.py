@@ -1,0 +1,837 @@
+"""Several drones on one mesh, and the load benchmark (issue 8 item 5).
+
+`python -m harpia.services.mission.fleet [--sizes 1,4,16] [--seed S] [--out docs/bench/fleet.md]`
+flies N simulated drones at once for each N and writes the report; `... fleet run --drones N`
+flies one fleet and prints its figures as JSON.
+
+One router (a process of this module) carries every drone. Each drone `uavK` gets its own
+Launcher with `[mesh] router = false` (it joins that router), i.e. its own vehicle, paths,
+planning, fault, goals, mission and recorder processes, and its own mission drawn reproducibly
+from the seed (2-4 take_image goals a full battery can survey, on the campus or farm map). A
+passive observer process timestamps (time.monotonic) every control message it sees, for the
+request -> answer latencies; the recordings give the loss checks: per publisher and topic, `seq`
+must run 0..max without gaps, and every command must have its ack (and its done when accepted),
+every planning problem its plan, every fault query its decision, every paths request its reply.
+Before stopping, CPU seconds and peak RSS (VmHWM) of every process are read from /proc.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from harpia.schemas.errors import InputError, MeshError
+from harpia.services.mesh.cli import ArgParser, guarded, print_json
+
+SERVICES = ("vehicle", "paths", "planning", "fault", "goals", "mission")
+MAPS = ("campus", "farm")
+# Control topics: everything the mission's correctness depends on (telemetry and log are checked
+# for gaps too but reported apart: telemetry is a stream, log lines are not control).
+CONTROL = (
+    "vehicle/command",
+    "vehicle/reply",
+    "goals/request",
+    "goals/accepted",
+    "planning/problem",
+    "planning/plan",
+    "fault/query",
+    "fault/decision",
+    "paths/request",
+    "paths/reply",
+    "mission/dispatch",
+    "mission/status",
+)
+OBSERVED = ("fault/*", "planning/*", "paths/*", "vehicle/command", "vehicle/reply")
+_TICK = os.sysconf("SC_CLK_TCK")
+_PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
+# Stop adding drones when less than this much memory would be left (the machine is shared).
+MEM_RESERVE_KB = 3 * 1024 * 1024
+
+
+# ---- missions ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DroneMission:
+    uav: str
+    map: str
+    mission: dict[str, Any]  # the mission file's JSON document
+    seed: int
+
+
+def fleet_missions(n: int, seed: int, maps: Sequence[str] = MAPS, goals: tuple[int, int] = (2, 4)) -> list[DroneMission]:
+    """N missions, one per drone uav1..uavN, reproducible from `seed`: maps in turn, 2-4
+    take_image goals drawn from the regions a full battery can survey (table3.feasible_regions)."""
+    from harpia.schemas.geo import resolve_map
+    from harpia.services.mission.table3 import feasible_regions
+
+    if n < 1:
+        raise InputError(f"--drones {n}: must be at least 1")
+    if not maps:
+        raise InputError("--maps: no map given")
+    regions = {m: feasible_regions(m) for m in dict.fromkeys(maps)}
+    out = []
+    for i in range(n):
+        m = maps[i % len(maps)]
+        if len(regions[m]) < goals[0]:
+            raise InputError(f"map {m}: only {len(regions[m])} regions a full battery can survey")
+        rng = np.random.default_rng([seed, i])
+        k = min(int(rng.integers(goals[0], goals[1] + 1)), len(regions[m]))
+        picked = sorted(rng.choice(regions[m], size=k, replace=False).tolist())
+        bases = sorted(resolve_map(m).bases)
+        start = bases[int(rng.integers(len(bases)))]
+        uav = f"uav{i + 1}"
+        doc = {
+            "name": f"fleet-{uav}-{m}-g{k}-s{seed}",
+            "start": start,
+            "end": start,
+            "goals": [{"action": "take_image", "region": r} for r in picked],
+        }
+        out.append(DroneMission(uav=uav, map=m, mission=doc, seed=seed + i))
+    return out
+
+
+# ---- processes ---------------------------------------------------------------------------------
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _spawn(cmd: Sequence[str], log: str, stdout: int | None = None) -> subprocess.Popen[bytes]:
+    with open(log, "ab") as f:
+        return subprocess.Popen(
+            list(cmd),
+            stdin=subprocess.DEVNULL,
+            stdout=stdout if stdout is not None else f,
+            stderr=f,
+            start_new_session=True,  # its own group: killpg reaches whatever it spawned
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
+
+
+def _stop(p: subprocess.Popen[bytes], timeout: float = 5.0) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(p.pid, signal.SIGTERM)
+    try:
+        p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=timeout)
+    # A grandchild may outlive its leader: the group goes too.
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(p.pid, signal.SIGKILL)
+
+
+def _wait_port(port: int, p: subprocess.Popen[bytes], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if p.poll() is not None:
+            raise MeshError(f"router exited at start with status {p.returncode}")
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise MeshError(f"router not listening on port {port} after {timeout:g} s")
+
+
+@dataclass
+class ProcStat:
+    cpu_s: float  # user + system, with reaped children (a planner subprocess)
+    hwm_kb: int  # peak resident set (VmHWM)
+    rss_kb: int
+
+
+def proc_stat(pid: int) -> ProcStat | None:
+    """CPU seconds and peak RSS of a process and the live members of its process group."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rpartition(")")[2].split()
+    except OSError:
+        return None
+    # After ")": state is fields[0]; utime, stime, cutime, cstime are stat fields 14-17.
+    cpu = sum(int(x) for x in fields[11:15]) / _TICK
+    hwm, rss = _status_kb(pid)
+    for other in _group_members(pid):
+        try:
+            with open(f"/proc/{other}/stat") as f:
+                of = f.read().rpartition(")")[2].split()
+        except OSError:
+            continue
+        cpu += sum(int(x) for x in of[11:15]) / _TICK
+        h, r = _status_kb(other)
+        hwm, rss = hwm + h, rss + r
+    return ProcStat(cpu, hwm, rss)
+
+
+def _status_kb(pid: int) -> tuple[int, int]:
+    hwm = rss = 0
+    with contextlib.suppress(OSError), open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                hwm = int(line.split()[1])
+            elif line.startswith("VmRSS:"):
+                rss = int(line.split()[1])
+    return hwm, rss
+
+
+def _group_members(pgid: int) -> list[int]:
+    """Processes of group `pgid` other than its leader."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit() or int(d) == pgid:
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                fields = f.read().rpartition(")")[2].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(int(d))
+    return out
+
+
+def leftovers(groups: Iterable[int]) -> list[int]:
+    """Live (non-zombie) processes still in any of these process groups."""
+    gs = set(groups)
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                fields = f.read().rpartition(")")[2].split()
+        except OSError:
+            continue
+        if int(fields[2]) in gs and fields[0] != "Z":
+            out.append(int(d))
+    return out
+
+
+def mem_available_kb() -> int:
+    with open("/proc/meminfo") as f:
+        for line in f:
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1])
+    return 0
+
+
+# ---- the observer: a passive process timestamping arrivals -------------------------------------
+def observe(endpoint: str, out: str) -> int:
+    """Subscribe to every drone's control keys, keep (monotonic time, key, payload) per sample,
+    write them as JSON lines at SIGTERM. The callback only appends: the time is taken on Zenoh's
+    thread as the sample arrives, not when some loop gets to it."""
+    import zenoh
+
+    from harpia.services.mesh.zenoh_bus import LIVELINESS_PREFIX, make_config, open_session
+
+    got: list[tuple[float, str, bytes]] = []
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+
+    def cb(s: zenoh.Sample) -> None:
+        got.append((time.monotonic(), str(s.key_expr), s.payload.to_bytes()))
+
+    session = open_session(make_config("client", [endpoint]), endpoint)
+    try:
+        subs = [session.declare_subscriber(f"harpia/*/{k}", cb) for k in OBSERVED]
+        token = session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/fleet-observer/observer")
+        print("ready", flush=True)
+        stop.wait()
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+    finally:
+        session.close()
+    with open(out, "w") as f:
+        for t, key, payload in list(got):
+            f.write(json.dumps({"t": t, "key": key, "p": payload.decode("utf-8", "replace")}) + "\n")
+    return 0
+
+
+def latencies(lines: Iterable[dict[str, Any]]) -> dict[str, list[float]]:
+    """Request -> answer wall times (s) per kind, from the observer's arrivals."""
+    from harpia.schemas import topics as reg
+
+    asked: dict[tuple[str, str, Any], float] = {}
+    out: dict[str, list[float]] = defaultdict(list)
+    for rec in sorted(lines, key=lambda r: float(r["t"])):
+        r = reg.split_key(rec["key"])
+        if r is None:
+            continue
+        try:
+            msg = reg.decode(r[1], rec["p"].encode())
+        except Exception:  # noqa: BLE001 - a bad payload is not a latency sample
+            continue
+        ident = _identity(r[1].name, msg)
+        if ident is None:
+            continue
+        kind, key, is_answer = ident
+        k = (r[0], kind, key)
+        if not is_answer:
+            asked.setdefault(k, float(rec["t"]))
+        elif k in asked:
+            out[kind].append(float(rec["t"]) - asked.pop(k))
+    return dict(out)
+
+
+def _identity(topic_name: str, msg: Any) -> tuple[str, Any, bool] | None:
+    """(pairing kind, id, is the answer) of a control message; None if it pairs with nothing."""
+    kind = type(msg).__name__
+    if topic_name == "fault/query":
+        return ("fault", msg.query_id, False)
+    if topic_name == "fault/decision":
+        return ("fault", msg.query_id, True)
+    if topic_name == "planning/problem":
+        return ("plan", msg.problem_id, False)
+    if topic_name == "planning/plan":
+        return ("plan", msg.problem_id, True)
+    if topic_name == "paths/request":
+        return (kind.removesuffix("Request").lower(), msg.req_id, False)
+    if topic_name == "paths/reply":
+        return (kind.removesuffix("Reply").lower(), msg.req_id, True)
+    if topic_name == "vehicle/command":
+        return ("ack", msg.cmd_id, False)
+    if topic_name == "vehicle/reply" and kind == "CommandAck":
+        return ("ack", msg.cmd_id, True)
+    return None
+
+
+# ---- loss checks on a recording ----------------------------------------------------------------
+@dataclass
+class LossReport:
+    messages: int = 0
+    control_messages: int = 0
+    seq_gaps: dict[str, int] = field(default_factory=dict)  # "topic@src" -> missing seq numbers
+    seq_dups: dict[str, int] = field(default_factory=dict)
+    unpaired: dict[str, int] = field(default_factory=dict)  # "kind" -> requests with no answer
+    complete: bool = True
+
+    @property
+    def control_lost(self) -> int:
+        gaps = sum(v for k, v in self.seq_gaps.items() if k.partition("@")[0] in CONTROL)
+        return gaps + sum(self.unpaired.values())
+
+
+def check_recording(path: str) -> LossReport:
+    """Seq gaps per (topic, publisher) and request/answer pairing in one drone's recording."""
+    from harpia.replay.reader import read_recording
+
+    rec = read_recording(path)
+    rep = LossReport(complete=rec.complete)
+    seqs: dict[str, list[int]] = defaultdict(list)
+    asked: Counter[tuple[str, Any]] = Counter()
+    answered: Counter[tuple[str, Any]] = Counter()
+    cmds_accepted: set[int] = set()
+    done: Counter[int] = Counter()
+    for m in rec.messages:
+        if not m.topic:
+            continue
+        msg = m.message
+        rep.messages += 1
+        rep.control_messages += m.topic in CONTROL
+        if msg.src:  # the operator's MissionStart and the launcher's lines have no publisher seq
+            seqs[f"{m.topic}@{msg.src}"].append(int(msg.seq))
+        ident = _identity(m.topic, msg)
+        if ident is not None:
+            (answered if ident[2] else asked)[(ident[0], ident[1])] += 1
+        if m.topic == "vehicle/reply":
+            if type(msg).__name__ == "CommandAck" and msg.accepted:
+                cmds_accepted.add(int(msg.cmd_id))
+            elif type(msg).__name__ == "CommandDone":
+                done[int(msg.cmd_id)] += 1
+    for k, s in seqs.items():
+        distinct = set(s)
+        missing = max(distinct) + 1 - len(distinct)
+        if missing:
+            rep.seq_gaps[k] = missing
+        if len(s) != len(distinct):
+            rep.seq_dups[k] = len(s) - len(distinct)
+    for (kind, ident), n in asked.items():
+        lack = n - answered.get((kind, ident), 0)
+        if lack > 0:
+            rep.unpaired[kind] = rep.unpaired.get(kind, 0) + lack
+    no_done = sum(1 for c in cmds_accepted if done[c] == 0)
+    if no_done:
+        rep.unpaired["done"] = no_done
+    return rep
+
+
+# ---- one fleet -----------------------------------------------------------------------------------
+@dataclass
+class DroneResult:
+    uav: str
+    mission: str
+    status: str = "not started"
+    goals: str = ""
+    wall_s: float = 0.0  # MissionStart published -> MissionSummary received
+    mission_time_s: float = 0.0
+    cpu_start_s: float = 0.0  # every process of the drone, from spawn to all services live
+    cpu_s: float = 0.0  # ... to the end of the mission
+    hwm_mb: float = 0.0  # sum of the processes' peak RSS
+    per_service_hwm_mb: dict[str, float] = field(default_factory=dict)
+    per_service_cpu_s: dict[str, float] = field(default_factory=dict)
+    restarts: int = 0
+    loss: LossReport | None = None
+    mcap: str = ""
+
+
+@dataclass
+class FleetResult:
+    asked: int
+    started: int = 0
+    results: list[DroneResult] = field(default_factory=list)
+    start_wall_s: float = 0.0  # spawning all drones' processes until all are live
+    missions_wall_s: float = 0.0  # first MissionStart to last summary (or the deadline)
+    latency_s: dict[str, list[float]] = field(default_factory=dict)
+    router_cpu_s: float = 0.0
+    router_hwm_mb: float = 0.0
+    observer_hwm_mb: float = 0.0
+    runner_hwm_mb: float = 0.0
+    leftover: list[int] = field(default_factory=list)
+    limit: str = ""  # why fewer drones than asked were started
+    mem_available_before_mb: float = 0.0
+    mem_available_min_mb: float = 0.0
+
+
+def _launcher_config(d: DroneMission, endpoint: str, work: str, engine_timeout: float) -> tuple[Any, str]:
+    from harpia.deploy.config import LauncherConfig, LauncherOptions, MeshConfig, MissionOptions, ServiceSpec
+    from harpia.deploy.launcher import Launcher
+
+    mission_path = os.path.join(work, f"{d.uav}.json")
+    with open(mission_path, "w") as f:
+        json.dump(d.mission, f)
+    mcap = os.path.join(work, f"{d.uav}.mcap")
+    services = [
+        ServiceSpec(name=s, module=f"harpia.services.{s}.service", restart=False, args=["--start", d.mission["start"]] if s == "vehicle" else [])
+        for s in SERVICES
+    ]
+    cfg = LauncherConfig(
+        mesh=MeshConfig(endpoint=endpoint, uav=d.uav, router=False),
+        mission=MissionOptions(map=d.map, seed=d.seed, start=d.mission["start"]),
+        launcher=LauncherOptions(start_timeout_s=engine_timeout),
+        services=services,
+    )
+    # As `harpia run` does: the recorder keeps each service's command line for replay --check.
+    argvs = {sv.name: Launcher(cfg).command(sv)[3:] for sv in services}
+    rec = ServiceSpec(
+        name="recorder",
+        module="harpia.replay.recorder",
+        restart=False,
+        args=["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs)],
+    )
+    return LauncherConfig(mesh=cfg.mesh, mission=cfg.mission, launcher=cfg.launcher, services=[rec, *services]), mcap
+
+
+def run_fleet(
+    missions: Sequence[DroneMission],
+    work: str,
+    timeout_s: float = 300.0,
+    start_timeout_s: float = 300.0,
+    batch: int = 4,
+    engine: str = "auto",
+    say: Any = None,
+) -> FleetResult:
+    """Fly every mission at once on one router; stop everything; the figures.
+
+    Drones are started `batch` at a time (their launchers in parallel threads); before each batch
+    the memory left is checked, and no more drones are added when less than MEM_RESERVE_KB would
+    remain (estimated from the drones already up): `limit` then says so."""
+    from harpia.deploy.launcher import Launcher
+
+    log = say or (lambda _m: None)
+    os.makedirs(work, exist_ok=True)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    res = FleetResult(asked=len(missions), mem_available_before_mb=mem_available_kb() / 1024)
+    res.mem_available_min_mb = res.mem_available_before_mb
+    res.results = [DroneResult(uav=d.uav, mission=d.mission["name"]) for d in missions]
+    groups: list[int] = []
+    launchers: list[tuple[int, Launcher, str]] = []
+    router = _spawn([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint], os.path.join(work, "router.log"))
+    groups.append(router.pid)
+    observer: subprocess.Popen[bytes] | None = None
+    obs_out = os.path.join(work, "observer.jsonl")
+    try:
+        _wait_port(port, router, 30.0)
+        observer = _spawn(
+            [sys.executable, "-m", "harpia.services.mission.fleet", "observe", "--endpoint", endpoint, "--out", obs_out],
+            os.path.join(work, "observer.log"),
+            stdout=subprocess.PIPE,
+        )
+        groups.append(observer.pid)
+        assert observer.stdout is not None
+        if observer.stdout.readline().strip() != b"ready":
+            raise MeshError(f"observer did not start (see {work}/observer.log)")
+        t0 = time.monotonic()
+        per_drone_kb = 0.0
+        for i in range(0, len(missions), batch):
+            chunk = list(range(i, min(i + batch, len(missions))))
+            avail = mem_available_kb()
+            res.mem_available_min_mb = min(res.mem_available_min_mb, avail / 1024)
+            if per_drone_kb and avail - per_drone_kb * len(chunk) < MEM_RESERVE_KB:
+                res.limit = (
+                    f"memory: {avail / 1024:.0f} MB available, ~{per_drone_kb / 1024:.0f} MB per drone, "
+                    f"{MEM_RESERVE_KB // 1024} MB kept free"
+                )
+                log(f"fleet: not starting drones {i + 1}..{len(missions)}: {res.limit}")
+                break
+            before = avail
+            started = _start_batch(missions, chunk, endpoint, work, start_timeout_s, launchers, groups, res, log)
+            if not started:
+                break
+            used = before - mem_available_kb()
+            per_drone_kb = max(per_drone_kb, used / len(chunk))
+        res.start_wall_s = time.monotonic() - t0
+        for idx, lch, _ in launchers:
+            res.results[idx].cpu_start_s = _drone_stats(lch, res.results[idx], cpu_only=True)
+        res.started = len(launchers)
+        log(f"fleet: {res.started} drones live in {res.start_wall_s:.1f} s; missions start")
+        if launchers:
+            _fly(missions, launchers, endpoint, timeout_s, engine, res, log)
+        res.mem_available_min_mb = min(res.mem_available_min_mb, mem_available_kb() / 1024)
+        for idx, lch, _ in launchers:
+            _drone_stats(lch, res.results[idx])
+            res.results[idx].restarts = sum(lch.restarts().values())
+        st = proc_stat(router.pid)
+        if st:
+            res.router_cpu_s, res.router_hwm_mb = st.cpu_s, st.hwm_kb / 1024
+        ost = proc_stat(observer.pid)
+        res.observer_hwm_mb = ost.hwm_kb / 1024 if ost else 0.0
+        res.runner_hwm_mb = _status_kb(os.getpid())[0] / 1024
+    finally:
+        _stop_all([lch for _, lch, _ in launchers])
+        if observer is not None:
+            _stop(observer, 10.0)
+            if observer.stdout is not None:
+                observer.stdout.close()
+        _stop(router)
+        res.leftover = leftovers(groups)
+    if os.path.exists(obs_out):
+        with open(obs_out) as f:
+            res.latency_s = latencies(json.loads(line) for line in f if line.strip())
+    for idx, _, mcap in launchers:
+        r = res.results[idx]
+        r.mcap = mcap
+        if os.path.exists(mcap):
+            r.loss = check_recording(mcap)
+    return res
+
+
+def _start_batch(
+    missions: Sequence[DroneMission],
+    chunk: list[int],
+    endpoint: str,
+    work: str,
+    timeout_s: float,
+    launchers: list[tuple[int, Any, str]],
+    groups: list[int],
+    res: FleetResult,
+    log: Any,
+) -> bool:
+    from harpia.deploy.launcher import Launcher
+
+    made = []
+    for i in chunk:
+        cfg, mcap = _launcher_config(missions[i], endpoint, work, timeout_s)
+        made.append((i, Launcher(cfg, log_dir=os.path.join(work, "logs", missions[i].uav)), mcap))
+    errors: dict[int, str] = {}
+
+    def start(i: int, lch: Any) -> None:
+        try:
+            lch.start(timeout_s)
+        except Exception as e:  # noqa: BLE001 - reported with the drone, the others go on
+            errors[i] = f"{type(e).__name__}: {e}"
+
+    threads = [threading.Thread(target=start, args=(i, lch)) for i, lch, _ in made]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i, lch, mcap in made:
+        if i in errors:
+            res.results[i].status = f"start failed: {errors[i]}"
+            res.limit = res.limit or f"start: {errors[i]}"
+            log(f"fleet: {missions[i].uav} did not start: {errors[i]}")
+            continue
+        launchers.append((i, lch, mcap))
+        groups.extend(lch.pids().values())
+    return not errors
+
+
+def _drone_stats(lch: Any, r: DroneResult, cpu_only: bool = False) -> float:
+    cpu, hwm = 0.0, 0.0
+    for name, pid in lch.pids().items():
+        st = proc_stat(pid)
+        if st is None:
+            continue
+        cpu += st.cpu_s
+        hwm += st.hwm_kb / 1024
+        if not cpu_only:
+            r.per_service_cpu_s[name] = round(st.cpu_s, 2)
+            r.per_service_hwm_mb[name] = round(st.hwm_kb / 1024, 1)
+    if not cpu_only:
+        r.cpu_s, r.hwm_mb = cpu, hwm
+    return cpu
+
+
+def _fly(
+    missions: Sequence[DroneMission],
+    launchers: list[tuple[int, Any, str]],
+    endpoint: str,
+    timeout_s: float,
+    engine: str,
+    res: FleetResult,
+    log: Any,
+) -> None:
+    """Publish every MissionStart back to back, then collect the summaries (bounded)."""
+    from harpia.schemas.drone import load_profile
+    from harpia.schemas.geo import resolve_map
+    from harpia.schemas.goals import GoalAck, MissionStart
+    from harpia.schemas.mission import MissionSummary
+    from harpia.schemas.missionfile import parse_mission
+    from harpia.schemas.topics import decode, split_key, topic
+    from harpia.services.mesh.zenoh_bus import ZenohBus
+
+    profile = load_profile(None)
+    by_uav = {missions[i].uav: i for i, _, _ in launchers}
+    starts = {}
+    for uav, i in by_uav.items():
+        d = missions[i]
+        starts[uav] = MissionStart(mission=parse_mission(d.mission, resolve_map(d.map), profile, uav), engine=engine, uav=uav)  # type: ignore[arg-type]
+    with ZenohBus(uav="fleet", endpoint=endpoint) as bus:
+        for uav in by_uav:
+            bus.subscribe(topic("mission/status"), uav)
+            bus.subscribe(topic("goals/accepted"), uav)
+        time.sleep(0.2)  # let the subscriptions reach the router before the starts
+        t_start = {}
+        for uav, msg in starts.items():
+            t_start[uav] = time.monotonic()
+            bus.publish(topic("goals/request"), msg, uav)
+        t0 = min(t_start.values())
+        deadline = t0 + timeout_s
+        waiting = set(by_uav)
+        while waiting and time.monotonic() < deadline:
+            env = bus.recv(0.2)
+            if env is None:
+                continue
+            r = split_key(env.key)
+            if r is None or r[0] not in waiting:
+                continue
+            try:
+                m = decode(r[1], env.payload)
+            except Exception:  # noqa: BLE001 - not ours to judge here; the recorder keeps it
+                continue
+            dr = res.results[by_uav[r[0]]]
+            if isinstance(m, GoalAck) and not m.accepted:
+                dr.status = f"refused: {m.reason}"
+                waiting.discard(r[0])
+            elif isinstance(m, MissionSummary):
+                dr.status, dr.goals = m.status, f"{m.goals_achieved}/{m.goals_total}"
+                dr.wall_s, dr.mission_time_s = time.monotonic() - t_start[r[0]], m.mission_time_s
+                waiting.discard(r[0])
+                log(f"fleet: {r[0]} {m.status} {dr.goals} in {dr.wall_s:.1f} s wall ({len(waiting)} flying)")
+        for uav in waiting:
+            res.results[by_uav[uav]].status = f"no summary within {timeout_s:g} s"
+        res.missions_wall_s = time.monotonic() - t0
+
+
+def _stop_all(launchers: Sequence[Any]) -> None:
+    # In parallel: each stop waits up to its timeout for SIGTERM to work.
+    threads = [threading.Thread(target=lch.stop, args=(5.0,)) for lch in launchers]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
+# ---- figures ---------------------------------------------------------------------------------------
+def pct(xs: Sequence[float], q: float) -> float:
+    if not xs:
+        return 0.0
+    return float(np.percentile(np.asarray(xs), q))
+
+
+def summarize(res: FleetResult) -> dict[str, Any]:
+    rs = [r for r in res.results if r.loss is not None or r.status not in ("not started",)]
+    up = [r for r in res.results if r.cpu_s > 0]
+    gaps: dict[str, int] = defaultdict(int)
+    unpaired: dict[str, int] = defaultdict(int)
+    msgs = ctrl = 0
+    complete = True
+    for r in res.results:
+        if r.loss is None:
+            continue
+        msgs += r.loss.messages
+        ctrl += r.loss.control_messages
+        complete = complete and r.loss.complete
+        for k, v in r.loss.seq_gaps.items():
+            gaps[k.partition("@")[0]] += v
+        for k, v in r.loss.unpaired.items():
+            unpaired[k] += v
+    lat = {k: {"n": len(v), "p50_ms": round(pct(v, 50) * 1e3, 2), "p99_ms": round(pct(v, 99) * 1e3, 2), "max_ms": round(max(v) * 1e3, 2)} for k, v in sorted(res.latency_s.items()) if v}
+    svc_hwm: dict[str, list[float]] = defaultdict(list)
+    for r in up:
+        for k, v in r.per_service_hwm_mb.items():
+            svc_hwm[k].append(v)
+    return {
+        "drones_asked": res.asked,
+        "drones_started": res.started,
+        "limit": res.limit,
+        "completed": sum(r.status == "completed" for r in res.results),
+        "statuses": dict(Counter(r.status for r in rs)),
+        "start_wall_s": round(res.start_wall_s, 1),
+        "missions_wall_s": round(res.missions_wall_s, 1),
+        "mission_wall_s": {
+            "mean": round(statistics.mean([r.wall_s for r in up if r.wall_s] or [0.0]), 2),
+            "max": round(max([r.wall_s for r in up] or [0.0]), 2),
+        },
+        "recorded_messages": msgs,
+        "control_messages": ctrl,
+        "control_lost": sum(v for k, v in gaps.items() if k in CONTROL) + sum(unpaired.values()),
+        "seq_gaps": dict(gaps),
+        "unpaired": dict(unpaired),
+        "recordings_complete": complete,
+        "latency": lat,
+        "cpu_s_per_drone": round(statistics.mean([r.cpu_s for r in up] or [0.0]), 2),
+        "cpu_start_s_per_drone": round(statistics.mean([r.cpu_start_s for r in up] or [0.0]), 2),
+        "hwm_mb_per_drone": round(statistics.mean([r.hwm_mb for r in up] or [0.0]), 0),
+        "hwm_mb_per_service": {k: round(statistics.mean(v), 0) for k, v in sorted(svc_hwm.items())},
+        "router_cpu_s": round(res.router_cpu_s, 2),
+        "router_hwm_mb": round(res.router_hwm_mb, 0),
+        "observer_hwm_mb": round(res.observer_hwm_mb, 0),
+        "runner_hwm_mb": round(res.runner_hwm_mb, 0),
+        "restarts": sum(r.restarts for r in res.results),
+        "mem_available_mb": {"before": round(res.mem_available_before_mb), "min": round(res.mem_available_min_mb)},
+        "leftover_processes": len(res.leftover),
+    }
+
+
+def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> None:
+    lines = [
+        "# Several drones on one mesh: load test",
+        "",
+        f"Command: `{cmd}`",
+        "",
+        "Each drone has its own 7 processes (vehicle simulator, paths, planning, fault, goals, mission, recorder)",
+        "started by its own Launcher joining ONE router; missions (2-4 take_image goals on campus/farm, drawn from",
+        "the seed) all start at once. Control topics lost = seq gaps per (topic, publisher) in the recordings plus",
+        "requests without their answer (command->ack/done, problem->plan, fault query->decision, paths request->reply).",
+        "Latencies: a passive observer process timestamps arrivals (time.monotonic) of question and answer.",
+        f"Machine: {os.cpu_count()} cores, shared with other work during the run (load average at start: {load}).",
+        "",
+        "| drones asked | started | completed | control msgs | control lost | seq gaps (all topics) | fault p50 / p99 ms"
+        " | plan p99 ms | route p99 ms | cmd->ack p99 ms | wall per mission mean / max s | start wall s"
+        " | CPU s per drone | peak RSS MB per drone | router CPU s | leftover |",
+        "|" + "---|" * 16,
+    ]
+    for r in rows:
+        lat = r["latency"]
+
+        def p(k: str, q: str = "p99_ms") -> str:
+            return str(lat[k][q]) if k in lat else "-"
+
+        lines.append(
+            f"| {r['drones_asked']} | {r['drones_started']} | {r['completed']} | {r['control_messages']} | {r['control_lost']}"
+            f" | {sum(r['seq_gaps'].values())} | {p('fault', 'p50_ms')} / {p('fault')} | {p('plan')} | {p('route')} | {p('ack')}"
+            f" | {r['mission_wall_s']['mean']} / {r['mission_wall_s']['max']} | {r['start_wall_s']} | {r['cpu_s_per_drone']}"
+            f" | {r['hwm_mb_per_drone']:.0f} | {r['router_cpu_s']} | {r['leftover_processes']} |"
+        )
+    lines += ["", "Peak RSS per service process (MB, mean over drones):", ""]
+    for r in rows:
+        lines.append(f"- N={r['drones_asked']}: " + ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items()))
+    lines += ["", "Limits seen:", ""]
+    for r in rows:
+        extra = f"; limit: {r['limit']}" if r["limit"] else ""
+        lines.append(
+            f"- N={r['drones_asked']}: statuses {r['statuses']}; memory available {r['mem_available_mb']['before']} MB before,"
+            f" {r['mem_available_mb']['min']} MB at the lowest; restarts {r['restarts']}; recordings complete"
+            f" {r['recordings_complete']}{extra}"
+        )
+    lines.append("")
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+
+
+# ---- command line ------------------------------------------------------------------------------------
+def _sizes(text: str) -> list[int]:
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(f"--sizes {text!r}: not a comma-separated list of integers") from None
+    if not out or any(n < 1 or n > 64 for n in out):
+        raise InputError(f"--sizes {text!r}: each size must be in 1..64")
+    return out
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.services.mission.fleet") -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["observe"]:
+        ap = ArgParser(prog=f"{prog} observe")
+        ap.add_argument("--endpoint", required=True)
+        ap.add_argument("--out", required=True)
+        a = ap.parse_args(argv[1:])
+        return guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out))
+    single = argv[:1] == ["run"]
+    ap = ArgParser(prog=prog, description=__doc__.splitlines()[0])
+    if single:
+        ap.add_argument("--drones", type=int, default=2)
+    else:
+        ap.add_argument("--sizes", default="1,4,16", help="fleet sizes to run, e.g. 1,4,16")
+        ap.add_argument("--report", default="docs/bench/fleet.md")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--maps", default="campus,farm", help="maps the drones fly, in turn")
+    ap.add_argument("--engine", choices=["fast", "tamer", "kairos", "auto"], default="auto")
+    ap.add_argument("--timeout", type=float, default=600.0, help="wall limit for all missions (s)")
+    ap.add_argument("--batch", type=int, default=4, help="drones started at once")
+    ap.add_argument("--work", default=os.path.join(tempfile.gettempdir(), "harpia-fleet"))
+    a = ap.parse_args(argv[1:] if single else argv)
+    maps = [m for m in a.maps.split(",") if m]
+
+    def say(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
+    def one(n: int) -> dict[str, Any]:
+        work = os.path.join(a.work, f"n{n}")
+        res = run_fleet(fleet_missions(n, a.seed, maps), work, a.timeout, batch=a.batch, engine=a.engine, say=say)
+        return summarize(res)
+
+    def body() -> int:
+        if a.batch < 1:
+            raise InputError(f"--batch {a.batch}: must be at least 1")
+        if single:
+            out = one(a.drones)
+            print_json(out)
+            return 0 if out["completed"] == a.drones and out["control_lost"] == 0 else 1
+        load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+        rows = []
+        for n in _sizes(a.sizes):
+            rows.append(one(n))
+            print(json.dumps(rows[-1]), flush=True)
+        write_report(rows, a.report, f"{prog} " + " ".join(argv), load)
+        say(f"wrote {a.report}")
+        return 0
+
+    rc: int = guarded(prog, body)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

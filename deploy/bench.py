@@ -38,8 +38,15 @@ from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.testing import endpoint, free_port, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config, open_session
 
-
 # ---- the raw side ---------------------------------------------------------------------------
+# The QoS our Bus gives control topics (reliable, block); zenoh-python's defaults are best effort
+# and drop, which would compare different guarantees.
+RAW_QOS: dict[str, Any] = {
+    "congestion_control": zenoh.CongestionControl.BLOCK,
+    "reliability": zenoh.Reliability.RELIABLE,
+}
+
+
 def raw_echo(ep: str, seconds: float, loop: bool) -> int:
     """The raw echo process: bytes untouched, answered from Zenoh's callback thread, or (`loop`)
     handed to one loop thread first, the threading model of our runner."""
@@ -51,7 +58,7 @@ def raw_echo(ep: str, seconds: float, loop: bool) -> int:
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: done.set())
     with open_session(make_config("client", [ep]), ep) as session:
-        pub = session.declare_publisher(f"bench/{name}/pong", congestion_control=zenoh.CongestionControl.BLOCK)
+        pub = session.declare_publisher(f"bench/{name}/pong", **RAW_QOS)
         inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
         sub = session.declare_subscriber(f"bench/{name}/ping", inbox.put if loop else (lambda s: pub.put(s.payload)))
         token = session.liveliness().declare_token(f"harpia/@live/bench/{name}")  # dropped = undeclared
@@ -71,8 +78,7 @@ def raw_echo(ep: str, seconds: float, loop: bool) -> int:
 class RawClient:
     def __init__(self, ep: str, name: str) -> None:
         self.session = open_session(make_config("client", [ep]), ep)
-        block = zenoh.CongestionControl.BLOCK
-        self.pub = self.session.declare_publisher(f"bench/{name}/ping", congestion_control=block)
+        self.pub = self.session.declare_publisher(f"bench/{name}/ping", **RAW_QOS)
         self.inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
         # A callback into a queue, read by this thread: what our Bus does too, so that the client
         # sides are alike and the difference is on the echo's side.
@@ -309,12 +315,15 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "",
         "## Reading the figures",
         "",
-        "- Latency: the only structural difference is one thread hop in the echo service: the raw echo "
-        "answers inside Zenoh's callback thread, ours hands the sample to the service's single loop "
-        "(one FIFO inbox, in arrival order: what keeps cores deterministic) and answers from there. "
-        "msgspec decode + core + stamp + encode cost ~3 µs per message (measured in-process); the rest "
-        "is the wake-up of the loop thread, which grows with the machine's load (other helpers' test runs "
-        "shared the 2 cores).",
+        "- Latency: a raw echo fed through one loop thread (the runner's model) costs ~10 µs over "
+        "the in-callback echo; the rest of our gap is spread over both ends. Measured apart (raw "
+        "client, interleaved, 2026-12-13): raw loop echo 101-111 µs, + msgspec decode/encode 101-108, "
+        "ZenohBus loop 111-122, the runner's echo service 118-119; on the client side ZenohBus "
+        "publish/recv/decode adds ~15 µs over a raw client. In-process CPU per message is ~3 µs "
+        "(runner receive: decode, core, stamp) and ~3 µs (publish); the remainder is thread wake-up "
+        "and GIL hand-off timing, which moves with the load on the 2 shared cores. Neither "
+        "reliability (raw uses our RELIABLE + BLOCK) nor the per-drone wildcard subscription "
+        "(tried exact keys: same figures) explains it.",
         "- What the Bus does to stay close to raw: its one subscriber per drone hands Zenoh's thread "
         "nothing but the queue's C `put` (the key filter runs on the loop thread), and takes remote "
         "samples only, delivering its own publications itself. Before that (a Python filter callback "

@@ -145,7 +145,8 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
     summary: MissionSummary | None = None
     # Starting all services takes ~3 s here; under load (benchmarks, CI) allow more.
     cfg = msgspec.structs.replace(cfg, launcher=msgspec.structs.replace(cfg.launcher, start_timeout_s=60.0))
-    with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)):
+    memory: dict[str, float] = {}
+    with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)) as launcher:
         say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
         with ZenohBus(uav=args.uav, endpoint=endpoint) as bus:
             for name in ("mission/status", "goals/accepted"):
@@ -158,10 +159,14 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
             summary = _wait(bus, args.timeout, say)
             if summary is not None:
                 _wait_recorded(bus, args.uav, "mission/status", summary.seq + 1, 10.0)
+        memory = peak_rss_mb(launcher.pids())
     wall = time.monotonic() - t0
     if summary is None:
         raise MeshError(f"no mission summary within {args.timeout:.0f} s (recording: {mcap})")
-    return summary_json(summary, wall, mcap)
+    out = summary_json(summary, wall, mcap)
+    out["memory_peak_mb"] = memory
+    out["memory_peak_total_mb"] = round(sum(memory.values()), 1)
+    return out
 
 
 def run(args: argparse.Namespace, demo: bool) -> int:
@@ -197,6 +202,20 @@ def _wait(bus: Any, timeout: float, say: Any) -> MissionSummary | None:
                 say(line.rstrip())
                 last = line
     return None
+
+
+def peak_rss_mb(pids: dict[str, int]) -> dict[str, float]:
+    """Peak resident memory (VmHWM) of each mesh process, in MB, read from /proc."""
+    out: dict[str, float] = {}
+    for name, pid in sorted(pids.items()):
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                for line in f:
+                    if line.startswith("VmHWM:"):
+                        out[name] = round(int(line.split()[1]) / 1024, 1)
+        except OSError:
+            continue
+    return out
 
 
 def _wait_recorded(bus: Any, uav: str, name: str, count: int, timeout: float) -> None:
@@ -243,4 +262,6 @@ def _print_summary(o: dict[str, Any]) -> None:
         f"  planning    mean {o['plan_time_s']['mean']} s, max {o['plan_time_s']['max']} s; routes {o['path_planners']}"
     )
     print(f"  no-fly-zone violations {o['nfz_violations']}")
+    if o.get("memory_peak_mb"):
+        print(f"  memory      {o['memory_peak_total_mb']} MB peak RSS over {len(o['memory_peak_mb'])} processes")
     print(f"  recording   {o['mcap']}")

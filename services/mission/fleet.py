@@ -17,7 +17,6 @@ Before stopping, CPU seconds and peak RSS (VmHWM) of every process are read from
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -35,7 +34,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
 from harpia.schemas.errors import InputError, MeshError
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
 
@@ -62,6 +60,7 @@ _TICK = os.sysconf("SC_CLK_TCK")
 _PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
 # Stop adding drones when less than this much memory would be left (the machine is shared).
 MEM_RESERVE_KB = 3 * 1024 * 1024
+STOP_TIMEOUT_S = 10.0  # per launcher: SIGTERM, then SIGKILL at this deadline
 
 
 # ---- missions ----------------------------------------------------------------------------------
@@ -73,7 +72,9 @@ class DroneMission:
     seed: int
 
 
-def fleet_missions(n: int, seed: int, maps: Sequence[str] = MAPS, goals: tuple[int, int] = (2, 4)) -> list[DroneMission]:
+def fleet_missions(
+    n: int, seed: int, maps: Sequence[str] = MAPS, goals: tuple[int, int] = (2, 4)
+) -> list[DroneMission]:
     """N missions, one per drone uav1..uavN, reproducible from `seed`: maps in turn, 2-4
     take_image goals drawn from the regions a full battery can survey (table3.feasible_regions)."""
     from harpia.schemas.geo import resolve_map
@@ -237,7 +238,6 @@ def observe(endpoint: str, out: str) -> int:
     write them as JSON lines at SIGTERM. The callback only appends: the time is taken on Zenoh's
     thread as the sample arrives, not when some loop gets to it."""
     import zenoh
-
     from harpia.services.mesh.zenoh_bus import LIVELINESS_PREFIX, make_config, open_session
 
     got: list[tuple[float, str, bytes]] = []
@@ -277,7 +277,7 @@ def latencies(lines: Iterable[dict[str, Any]]) -> dict[str, list[float]]:
             continue
         try:
             msg = reg.decode(r[1], rec["p"].encode())
-        except Exception:  # noqa: BLE001 - a bad payload is not a latency sample
+        except Exception:
             continue
         ident = _identity(r[1].name, msg)
         if ident is None:
@@ -419,7 +419,12 @@ def _launcher_config(d: DroneMission, endpoint: str, work: str, engine_timeout: 
         json.dump(d.mission, f)
     mcap = os.path.join(work, f"{d.uav}.mcap")
     services = [
-        ServiceSpec(name=s, module=f"harpia.services.{s}.service", restart=False, args=["--start", d.mission["start"]] if s == "vehicle" else [])
+        ServiceSpec(
+            name=s,
+            module=f"harpia.services.{s}.service",
+            restart=False,
+            args=["--start", d.mission["start"]] if s == "vehicle" else [],
+        )
         for s in SERVICES
     ]
     cfg = LauncherConfig(
@@ -464,14 +469,26 @@ def run_fleet(
     res.results = [DroneResult(uav=d.uav, mission=d.mission["name"]) for d in missions]
     groups: list[int] = []
     launchers: list[tuple[int, Launcher, str]] = []
-    router = _spawn([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint], os.path.join(work, "router.log"))
+    holders: list[_Holder] = []
+    router = _spawn(
+        [sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint], os.path.join(work, "router.log")
+    )
     groups.append(router.pid)
     observer: subprocess.Popen[bytes] | None = None
     obs_out = os.path.join(work, "observer.jsonl")
     try:
         _wait_port(port, router, 30.0)
         observer = _spawn(
-            [sys.executable, "-m", "harpia.services.mission.fleet", "observe", "--endpoint", endpoint, "--out", obs_out],
+            [
+                sys.executable,
+                "-m",
+                "harpia.services.mission.fleet",
+                "observe",
+                "--endpoint",
+                endpoint,
+                "--out",
+                obs_out,
+            ],
             os.path.join(work, "observer.log"),
             stdout=subprocess.PIPE,
         )
@@ -493,7 +510,9 @@ def run_fleet(
                 log(f"fleet: not starting drones {i + 1}..{len(missions)}: {res.limit}")
                 break
             before = avail
-            started = _start_batch(missions, chunk, endpoint, work, start_timeout_s, launchers, groups, res, log)
+            started = _start_batch(
+                missions, chunk, endpoint, work, start_timeout_s, launchers, groups, res, log, holders
+            )
             if not started:
                 break
             used = before - mem_available_kb()
@@ -516,7 +535,7 @@ def run_fleet(
         res.observer_hwm_mb = ost.hwm_kb / 1024 if ost else 0.0
         res.runner_hwm_mb = _status_kb(os.getpid())[0] / 1024
     finally:
-        _stop_all([lch for _, lch, _ in launchers])
+        _stop_all(holders, batch)
         if observer is not None:
             _stop(observer, 10.0)
             if observer.stdout is not None:
@@ -544,6 +563,7 @@ def _start_batch(
     groups: list[int],
     res: FleetResult,
     log: Any,
+    holders: list[_Holder],
 ) -> bool:
     from harpia.deploy.launcher import Launcher
 
@@ -552,18 +572,17 @@ def _start_batch(
         cfg, mcap = _launcher_config(missions[i], endpoint, work, timeout_s)
         made.append((i, Launcher(cfg, log_dir=os.path.join(work, "logs", missions[i].uav)), mcap))
     errors: dict[int, str] = {}
-
-    def start(i: int, lch: Any) -> None:
-        try:
-            lch.start(timeout_s)
-        except Exception as e:  # noqa: BLE001 - reported with the drone, the others go on
-            errors[i] = f"{type(e).__name__}: {e}"
-
-    threads = [threading.Thread(target=start, args=(i, lch)) for i, lch, _ in made]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    for i, lch, _ in made:
+        # The thread that spawns a service must outlive it: the launcher sets PR_SET_PDEATHSIG,
+        # which fires when the spawning *thread* exits. So each launcher lives in a thread of its
+        # own that starts it, waits for the fleet's end and stops it.
+        h = _Holder(lch, timeout_s)
+        h.thread.start()
+        holders.append(h)
+    for (i, _, _), h in zip(made, holders[len(holders) - len(made) :], strict=True):
+        h.started.wait()
+        if h.error:
+            errors[i] = h.error
     for i, lch, mcap in made:
         if i in errors:
             res.results[i].status = f"start failed: {errors[i]}"
@@ -614,7 +633,9 @@ def _fly(
     starts = {}
     for uav, i in by_uav.items():
         d = missions[i]
-        starts[uav] = MissionStart(mission=parse_mission(d.mission, resolve_map(d.map), profile, uav), engine=engine, uav=uav)  # type: ignore[arg-type]
+        starts[uav] = MissionStart(
+            mission=parse_mission(d.mission, resolve_map(d.map), profile, uav), engine=engine, uav=uav
+        )
     with ZenohBus(uav="fleet", endpoint=endpoint) as bus:
         for uav in by_uav:
             bus.subscribe(topic("mission/status"), uav)
@@ -636,7 +657,7 @@ def _fly(
                 continue
             try:
                 m = decode(r[1], env.payload)
-            except Exception:  # noqa: BLE001 - not ours to judge here; the recorder keeps it
+            except Exception:
                 continue
             dr = res.results[by_uav[r[0]]]
             if isinstance(m, GoalAck) and not m.accepted:
@@ -652,13 +673,38 @@ def _fly(
         res.missions_wall_s = time.monotonic() - t0
 
 
-def _stop_all(launchers: Sequence[Any]) -> None:
-    # In parallel: each stop waits up to its timeout for SIGTERM to work.
-    threads = [threading.Thread(target=lch.stop, args=(5.0,)) for lch in launchers]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+class _Holder:
+    """A thread that starts one launcher, keeps it (and so its children) alive, and stops it."""
+
+    def __init__(self, launcher: Any, timeout_s: float) -> None:
+        self.launcher = launcher
+        self.timeout_s = timeout_s
+        self.error = ""
+        self.started = threading.Event()
+        self.release = threading.Event()
+        self.thread = threading.Thread(target=self._run, name=f"fleet-{launcher.config.mesh.uav}", daemon=True)
+
+    def _run(self) -> None:
+        try:
+            self.launcher.start(self.timeout_s)
+        except Exception as e:
+            self.error = f"{type(e).__name__}: {e}"
+            self.started.set()
+            return  # start() stopped what it had started
+        self.started.set()
+        self.release.wait()
+        self.launcher.stop(STOP_TIMEOUT_S)
+
+
+def _stop_all(holders: Sequence[_Holder], batch: int) -> None:
+    # A batch at a time: 100+ Python processes exiting at once on 2 cores took more than the
+    # launcher's SIGTERM grace (paths and planning were SIGKILLed at N=16 with all in parallel).
+    for i in range(0, len(holders), batch):
+        chunk = holders[i : i + batch]
+        for h in chunk:
+            h.release.set()
+        for h in chunk:
+            h.thread.join(timeout=STOP_TIMEOUT_S + 10.0)
 
 
 # ---- figures ---------------------------------------------------------------------------------------
@@ -685,7 +731,16 @@ def summarize(res: FleetResult) -> dict[str, Any]:
             gaps[k.partition("@")[0]] += v
         for k, v in r.loss.unpaired.items():
             unpaired[k] += v
-    lat = {k: {"n": len(v), "p50_ms": round(pct(v, 50) * 1e3, 2), "p99_ms": round(pct(v, 99) * 1e3, 2), "max_ms": round(max(v) * 1e3, 2)} for k, v in sorted(res.latency_s.items()) if v}
+    lat = {
+        k: {
+            "n": len(v),
+            "p50_ms": round(pct(v, 50) * 1e3, 2),
+            "p99_ms": round(pct(v, 99) * 1e3, 2),
+            "max_ms": round(max(v) * 1e3, 2),
+        }
+        for k, v in sorted(res.latency_s.items())
+        if v
+    }
     svc_hwm: dict[str, list[float]] = defaultdict(list)
     for r in up:
         for k, v in r.per_service_hwm_mb.items():
@@ -713,6 +768,10 @@ def summarize(res: FleetResult) -> dict[str, Any]:
         "cpu_start_s_per_drone": round(statistics.mean([r.cpu_start_s for r in up] or [0.0]), 2),
         "hwm_mb_per_drone": round(statistics.mean([r.hwm_mb for r in up] or [0.0]), 0),
         "hwm_mb_per_service": {k: round(statistics.mean(v), 0) for k, v in sorted(svc_hwm.items())},
+        # What the machine lost (MemAvailable), per drone: shared pages counted once, unlike VmHWM.
+        "mem_used_mb_per_drone": round(
+            (res.mem_available_before_mb - res.mem_available_min_mb) / max(1, res.started), 0
+        ),
         "router_cpu_s": round(res.router_cpu_s, 2),
         "router_hwm_mb": round(res.router_hwm_mb, 0),
         "observer_hwm_mb": round(res.observer_hwm_mb, 0),
@@ -755,7 +814,9 @@ def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> 
         )
     lines += ["", "Peak RSS per service process (MB, mean over drones):", ""]
     for r in rows:
-        lines.append(f"- N={r['drones_asked']}: " + ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items()))
+        lines.append(
+            f"- N={r['drones_asked']}: " + ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items())
+        )
     lines += ["", "Limits seen:", ""]
     for r in rows:
         extra = f"; limit: {r['limit']}" if r["limit"] else ""

@@ -126,6 +126,36 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def summary(cells: list[Cell]) -> list[str]:
+    """Computed from the cells: validity, the engines' success, fast vs the best of the others."""
+    out: list[str] = []
+    for e in ("fast", "tamer", "kairos"):
+        cs = [c for c in cells if c.engine == e]
+        if cs:
+            ok = [c for c in cs if c.ok]
+            out.append(
+                f"- {e}: {len(ok)}/{len(cs)} problems planned (every plan validated); failures: "
+                + (", ".join(sorted({c.note.split(":")[0] for c in cs if not c.ok})) or "none")
+            )
+    ratios = []
+    for c in cells:
+        if c.engine != "fast" or not c.ok:
+            continue
+        others = [
+            o.makespan_s
+            for o in cells
+            if o.engine != "fast" and o.ok and (o.map_name, o.n, o.health) == (c.map_name, c.n, c.health)
+        ]
+        if others:
+            ratios.append(c.makespan_s / min(others))
+    if ratios:
+        out.append(
+            f"- fast makespan / best of TAMER and Kairos on the {len(ratios)} problems either solved: "
+            f"max {max(ratios):.3f}, median {statistics.median(ratios):.3f}"
+        )
+    return out
+
+
 def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, float], int]) -> None:
     cmd = "python -m harpia.services.planning.bench" + (" --no-external" if args.no_external else "")
     lines = [
@@ -175,6 +205,7 @@ def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, flo
             lines.append(
                 f"| {n} | {statistics.median(ts):.3f} | {max(ts):.3f} | {statistics.median(cs):.3f} | {len(fc)} |"
             )
+    lines += ["", "## Summary", "", *summary(cells)]
     with open(args.out, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)

@@ -58,6 +58,8 @@ class S(NamedTuple):
 
 Op = tuple[str, ...]  # ("go_to", r) ("go_to_base", b) ("task", k) ("recharge",) ("refill", a) ("clean",)
 Succ = tuple[S, float, tuple[Op, ...]]
+# Per set of goals left: work s, (region, cheapest entry s), sprays, agents, images?, regions.
+LeftInfo = tuple[float, tuple[tuple[str, float], ...], int, frozenset[str], bool, frozenset[str]]
 
 
 @dataclass(order=True)
@@ -95,13 +97,9 @@ class Domain:
             if bd is not None:
                 self.home[r] = self.rate * (bd / self.v + self.climb)
         self.task_s = [inst.task_s(t) for t in inst.tasks]
-        self.in_min: dict[str, float] = {}
-        for r in regions:
-            ds = [self.t[x, r] for x in names if x != r and (x, r) in self.t]
-            self.in_min[r] = min(ds) if ds else math.inf
         ds = [self.t[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.t]
         self.end_in = (min(ds) if ds else math.inf) + self.climb
-        self._hcache: dict[frozenset[int], tuple[float, float, int, frozenset[str], bool, frozenset[str]]] = {}
+        self._hcache: dict[frozenset[int], LeftInfo] = {}
 
     def go_to(self, s: S, r: str) -> tuple[S, float] | None:
         tt = self.t.get((s.loc, r))
@@ -171,16 +169,22 @@ class Domain:
 
     # -- the bound ---------------------------------------------------------------------------
 
-    def _left_info(self, left: frozenset[int]) -> tuple[float, float, int, frozenset[str], bool, frozenset[str]]:
+    def _left_info(self, left: frozenset[int]) -> LeftInfo:
         c = self._hcache.get(left)
         if c is None:
             tasks = [self.tasks[k] for k in left]
             regions = frozenset(t.region for t in tasks)
             work = sum(self.task_s[k] for k in left)
-            travel = sum(self.in_min[r] for r in regions)
+            # A region left is entered from another region left, or from a base (taking off),
+            # or from where the drone is now (added in h): the cheapest of those, per region.
+            entry = []
+            for r in sorted(regions):
+                ds = [self.t[x, r] for x in regions if x != r and (x, r) in self.t]
+                ds += [self.t[b, r] + self.climb for b in self.i.bases if (b, r) in self.t]
+                entry.append((r, min(ds) if ds else math.inf))
             sprays = [t.agent for t in tasks if t.kind == "pulverize_region"]
             images = any(t.kind == "take_image" for t in tasks)
-            c = self._hcache[left] = (work, travel, len(sprays), frozenset(sprays), images, regions)
+            c = self._hcache[left] = (work, tuple(entry), len(sprays), frozenset(sprays), images, regions)
         return c
 
     def h(self, s: S) -> float:
@@ -190,9 +194,14 @@ class Domain:
                 return 0.0
             tt = self.t.get((s.loc, self.i.end))
             return float(tt + self.climb * (2 if s.landed else 1)) if tt is not None else math.inf
-        work, travel, n_spray, need, images, regions = self._left_info(s.left)
-        if s.loc in regions and not s.landed:
-            travel -= self.in_min[s.loc]
+        work, entry, n_spray, need, images, _ = self._left_info(s.left)
+        here = self.climb if s.landed else 0.0
+        travel = 0.0
+        for r, m in entry:
+            if r == s.loc and not s.landed:
+                continue
+            tt = self.t.get((s.loc, r))
+            travel += m if tt is None else min(m, tt + here)
         fly = work + travel + self.end_in + (self.climb if s.landed else 0.0)
         # Energy the rest needs beyond what the battery holds above the landing margin.
         extra = max(0.0, self.rate * fly - (s.battery - self.i.base_margin)) / self.i.recharge

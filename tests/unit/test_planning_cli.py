@@ -98,3 +98,25 @@ class _nothing:
 
     def __exit__(self, *exc: object) -> bool:
         return False
+
+
+def test_problem_from_mission_starts_landed_full_and_empty() -> None:
+    from harpia.schemas.drone import DroneProfile
+    from harpia.schemas.errors import InputError
+    from harpia.schemas.geo import resolve_map
+    from harpia.schemas.missionfile import parse_mission
+    from harpia.services.paths.table import distance_table
+    from harpia.services.planning.problem import instance, problem_from_mission
+
+    fmap, prof = resolve_map("campus"), DroneProfile()
+    spec = parse_mission(MISSION, fmap, prof)
+    dists, cov = distance_table(fmap, prof)
+    p = problem_from_mission(fmap, prof, spec, 0.5, dists, cov)
+    assert p.state.at == "base_1" and p.state.battery_pct == 100.0 and not p.state.airborne
+    assert p.state.tank_agent == "" and p.state.tank_loads == 0 and p.state.camera_clean
+    assert p.discharge_pct_s == pytest.approx(prof.battery.discharge_pct_s / 0.5)
+    assert p.bases == sorted(fmap.bases) and p.problem_id == "campus-two-0"
+    inst = instance(p)
+    assert inst.landed0 and inst.end == "base_2" and len(inst.tasks) == 2
+    with pytest.raises(InputError, match="health"):
+        problem_from_mission(fmap, prof, spec, 0.0, dists, cov)

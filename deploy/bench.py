@@ -267,7 +267,7 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
     lines = [
         "# Mesh benchmark",
         "",
-        f"Reproduce: `python -m harpia.deploy.bench {' '.join(argv)}`".rstrip() + "",
+        f"Reproduce: `{' '.join(['python -m harpia.deploy.bench', *argv])}`",
         "",
         f"Machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
         f"eclipse-zenoh {version('eclipse-zenoh')}, msgspec {version('msgspec')}; "

@@ -105,6 +105,7 @@
                  (at start (is_region ?r))
                  (at start (camera_clean))
                  (at start (<= (reserve) (- (battery) (* (+ (climb_time) (+ (/ (base_distance ?r) (velocity)) (/ (survey_length ?r) (velocity)))) (discharge_rate)))))
+                 (at start (<= (region_margin) (- (battery) (* (/ (survey_length ?r) (velocity)) (discharge_rate)))))
              )
   :effect (and
               (at start (not (idle)))
@@ -124,6 +125,7 @@
                  (at start (<= 1 (tank_loads)))
                  (at start (= (tank_agent) (agent_id ?a)))
                  (at start (<= (reserve) (- (battery) (* (+ (climb_time) (+ (/ (base_distance ?r) (velocity)) (/ (spray_length ?r) (velocity)))) (discharge_rate)))))
+                 (at start (<= (region_margin) (- (battery) (* (/ (spray_length ?r) (velocity)) (discharge_rate)))))
              )
   :effect (and
               (at start (not (idle)))

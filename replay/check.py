@@ -13,14 +13,15 @@ from __future__ import annotations
 import importlib
 import json
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import msgspec
 from harpia.replay.reader import Recorded, Recording, read_recording
 from harpia.schemas.errors import InputError
-from harpia.schemas.topics import BY_NAME, Topic
+from harpia.schemas.topics import BY_NAME
 from harpia.services.mesh.bus import Envelope
+from harpia.services.mesh.capture import CaptureBus
 from harpia.services.mesh.runner import Service
 from harpia.services.mesh.shell import ServiceContext, common_parser
 
@@ -56,37 +57,6 @@ SERVICES: dict[str, ShellSpec] = {
 }
 # The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
 META_RECORD, META_KEY = "harpia", "services"
-
-
-@dataclass
-class CaptureBus:
-    """A Bus that keeps what a core publishes instead of sending it."""
-
-    uav: str
-    published: list[tuple[str, bytes]] = field(default_factory=list)
-
-    def publish(self, topic: Topic, msg: msgspec.Struct, uav: str | None = None) -> None:
-        from harpia.schemas.topics import encode
-
-        self.published.append((topic.name, encode(msg)))
-
-    def publish_raw(self, key: str, payload: bytes) -> None:
-        self.published.append((key, payload))
-
-    def subscribe(self, topic: Topic, uav: str | None = None) -> None:
-        pass
-
-    def subscribe_raw(self, key_expr: str) -> None:
-        pass
-
-    def recv(self, timeout: float) -> Envelope | None:
-        return None
-
-    def declare_token(self, name: str) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 @dataclass(frozen=True)

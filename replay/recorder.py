@@ -70,6 +70,10 @@ class Recorder:
         self.fox = fx.FoxgloveDeriver()
         self.stats = RecorderStats()
         self.last_ns = 0
+        # Every registry message in arrival order (also those of an earlier part of this
+        # recording): a restarted service rebuilds its state from it (services/mesh/recovery.py).
+        self.history: list[tuple[str, bytes]] = []
+        self.seen: dict[str, int] = {}
         for name, sname in fx.SCHEMA_OF.items():
             writer.add_channel(name, sname, fx.schema(sname))
         self._derived(self.fox.start(map_geojson, 0))
@@ -93,7 +97,12 @@ class Recorder:
         t_ns = time_ns(float(msg.t))
         self.last_ns = max(self.last_ns, t_ns)
         self.w.write_key(env.key, t_ns, env.payload)
+        self.remember(env.key, env.payload)
         self._derived(self.fox.on_message(msg, t_ns))
+
+    def remember(self, key: str, payload: bytes) -> None:
+        self.history.append((key, payload))
+        self.seen[key] = self.seen.get(key, 0) + 1
 
     def _malformed(self, env: Envelope, reason: str) -> None:
         self.stats.malformed += 1
@@ -184,17 +193,23 @@ COUNTS_KEY = "harpia/{uav}/@recorder/counts"
 
 
 def _declare_counts(bus: Bus, rec: Recorder, uav: str) -> Any:
-    """A queryable answering how many messages were written per channel, so that `harpia run`
-    can wait until the mission's summary is in the file before it stops the recorder."""
+    """Queryables answering how many messages were recorded per key (so that `harpia run` can
+    wait until the mission's summary is in the file before it stops the recorder) and the whole
+    history (crash recovery of the other services)."""
     session = getattr(bus, "session", None)
     if session is None:
         return None
-    key = COUNTS_KEY.format(uav=uav)
+    from harpia.services.mesh.recovery import HISTORY_KEY, encode_history
 
-    def answer(query: Any) -> None:
-        query.reply(key, msgspec.json.encode(dict(rec.w.counts)))
+    key, hkey = COUNTS_KEY.format(uav=uav), HISTORY_KEY.format(uav=uav)
 
-    return session.declare_queryable(key, answer)
+    def counts(query: Any) -> None:
+        query.reply(key, msgspec.json.encode(dict(rec.seen)))
+
+    def history(query: Any) -> None:
+        query.reply(hkey, encode_history(list(rec.history)))
+
+    return [session.declare_queryable(key, counts), session.declare_queryable(hkey, history)]
 
 
 def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf")) -> None:
@@ -233,13 +248,37 @@ def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf"))
             if env is not None:
                 rec.on_envelope(env)
         st.wall_last = time.monotonic()
-    if counts_q is not None:
-        counts_q.undeclare()
+    for q in counts_q or []:
+        q.undeclare()
     # Keep what already arrived: drain the inbox before finishing the file.
     env = bus.recv(0)
     while env is not None:
         rec.on_envelope(env)
         env = bus.recv(0)
+
+
+def continue_after_restart(out: str) -> tuple[list[tuple[str, bytes]], str]:
+    """An existing --out means this recorder was restarted (`harpia run` removes a stale file
+    before it starts the mesh): keep what the earlier parts hold as history and write the next
+    part, `<name>.1.mcap`, `<name>.2.mcap`, ... so that no part is overwritten."""
+    from harpia.replay.reader import read_recording
+
+    if not os.path.exists(out):
+        return [], out
+    stem = out[: -len(".mcap")] if out.endswith(".mcap") else out
+    parts = [out]
+    n = 1
+    while os.path.exists(f"{stem}.{n}.mcap"):
+        parts.append(f"{stem}.{n}.mcap")
+        n += 1
+    history: list[tuple[str, bytes]] = []
+    for part in parts:
+        try:
+            rec = read_recording(part)
+        except InputError:
+            continue  # an empty or unreadable part holds nothing to keep
+        history.extend((m.key, bytes(m.payload)) for m in sorted(rec.messages, key=lambda m: m.index) if m.topic)
+    return history, f"{stem}.{n}.mcap"
 
 
 def default_out(uav: str) -> str:
@@ -276,11 +315,14 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-recorder") -> in
                 os.makedirs(parent, exist_ok=True)
             except OSError as e:
                 raise InputError(f"--out {out}: cannot create {parent}: {e.strerror}") from None
+        earlier, out = continue_after_restart(out)
         print(f"{prog}: recording harpia/{args.uav}/** to {out}", file=sys.stderr, flush=True)
         with RecordingWriter(out) as w:
             for name, data in meta.items():
                 w.metadata(name, data)
             rec = Recorder(w, geojson)
+            for key, payload in earlier:
+                rec.remember(key, payload)
             try:
                 with open_bus(args) as bus:  # plain loopback client, or --zenoh-config (secure)
                     record(bus, rec, args.uav, args.max_seconds)

@@ -81,11 +81,15 @@ class Service(Generic[S]):
         max_seconds: float = float("inf"),
         idle: Callable[[], None] | None = None,
         stop: threading.Event | None = None,
+        prepare: Callable[[], Callable[[Envelope], bool] | None] | None = None,
     ) -> Stats:
-        """Serve until SIGTERM/SIGINT (main thread only), `stop` is set, or `max_seconds` pass."""
+        """Serve until SIGTERM/SIGINT (main thread only), `stop` is set, or `max_seconds` pass.
+        `prepare` runs once subscribed and before the service shows as live (crash recovery's
+        catch-up); it may return a predicate of envelopes to skip as already processed."""
         for name in self.inputs:
             bus.subscribe(BY_NAME[name])
         flag = _StopFlag()
+        skip = prepare() if prepare is not None else None
         try:
             bus.declare_token(f"{bus.uav}/{self.name}")
             deadline = time.monotonic() + max_seconds
@@ -94,6 +98,8 @@ class Service(Generic[S]):
                 if env is None:
                     if idle is not None:
                         idle()
+                    continue
+                if skip is not None and skip(env):
                     continue
                 self.receive(bus, env)
         finally:

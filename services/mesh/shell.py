@@ -30,6 +30,12 @@ def common_parser(prog: str) -> ArgParser:
     ap.add_argument("--seed", type=int, default=0, help="seed of every random choice")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="stop after this wall time")
     ap.add_argument(
+        "--no-recover",
+        dest="recover",
+        action="store_false",
+        help="do not rebuild state from the recorder's history at start (crash recovery)",
+    )
+    ap.add_argument(
         "--zenoh-config", default="", help="a Zenoh JSON5 config file (secure profile: TLS, auth); replaces --endpoint"
     )
     return ap
@@ -79,7 +85,20 @@ def serve(
         step, state = build(ctx)
         svc: Service[Any] = Service(name=name, inputs=list(inputs), step=step, state=state)
         with open_bus(args) as bus:
-            svc.run(bus, max_seconds=args.max_seconds, idle=(lambda: idle(svc, bus)) if idle else None)
+
+            def recover() -> Any:
+                # After a crash the launcher restarts us: rebuild the core's state from the
+                # recorder's history (a no-op at a normal start: no inputs recorded yet).
+                from harpia.services.mesh.recovery import catch_up, fetch_history
+
+                return catch_up(svc, bus, fetch_history(bus.session, ctx.uav)) if args.recover else None
+
+            svc.run(
+                bus,
+                max_seconds=args.max_seconds,
+                idle=(lambda: idle(svc, bus)) if idle else None,
+                prepare=recover,
+            )
     except HarpiaError as e:
         print(f"harpia-{name}: error: {e}", file=sys.stderr)
         return e.exit_code

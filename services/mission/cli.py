@@ -10,11 +10,13 @@ summary (`--json`: one JSON object, DESIGN.md §4). Exit 0 completed, 3 infeasib
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
 import socket
 import sys
 import time
+from collections.abc import Callable
 from importlib import resources
 from typing import Any
 
@@ -116,7 +118,7 @@ def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
     ]
 
 
-def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
+def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Fly one mission over a fresh mesh; the summary (DESIGN.md §4 fields)."""
     from harpia.deploy.config import LauncherConfig, MeshConfig, MissionOptions, ServiceSpec
     from harpia.deploy.launcher import Launcher
@@ -125,6 +127,10 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
     _, _, spec, map_arg, mission_path = _validate(args, demo)
     os.makedirs(args.out, exist_ok=True)
     mcap = os.path.abspath(os.path.join(args.out, f"{spec.name}-h{args.health:g}-s{args.seed}.mcap"))
+    # A new run replaces an old recording of the same name (the recorder treats an existing
+    # file as its own earlier part, after a restart).
+    for stale in [p for p in [mcap, *glob.glob(mcap[: -len(".mcap")] + ".*.mcap")] if os.path.exists(p)]:
+        os.unlink(stale)
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     cfg = LauncherConfig(
         mesh=MeshConfig(endpoint=endpoint, uav=args.uav),
@@ -146,6 +152,7 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
     # Starting all services takes ~3 s here; under load (benchmarks, CI) allow more.
     cfg = msgspec.structs.replace(cfg, launcher=msgspec.structs.replace(cfg.launcher, start_timeout_s=60.0))
     memory: dict[str, float] = {}
+    restarts: dict[str, int] = {}
     with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)) as launcher:
         say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
         with ZenohBus(uav=args.uav, endpoint=endpoint) as bus:
@@ -156,16 +163,20 @@ def execute(args: argparse.Namespace, demo: bool) -> dict[str, Any]:
                 topic("goals/request"),
                 MissionStart(mission=spec, assumed_health=args.assumed_health, engine=args.engine, uav=args.uav),
             )
+            if on_started is not None:
+                on_started(launcher)  # tests: e.g. kill a service while the mission flies
             summary = _wait(bus, args.timeout, say)
             if summary is not None:
                 _wait_recorded(bus, args.uav, "mission/status", summary.seq + 1, 10.0)
         memory = peak_rss_mb(launcher.pids())
+        restarts = {k: v for k, v in launcher.restarts().items() if v}
     wall = time.monotonic() - t0
     if summary is None:
         raise MeshError(f"no mission summary within {args.timeout:.0f} s (recording: {mcap})")
     out = summary_json(summary, wall, mcap)
     out["memory_peak_mb"] = memory
     out["memory_peak_total_mb"] = round(sum(memory.values()), 1)
+    out["restarts"] = restarts
     return out
 
 

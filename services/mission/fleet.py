@@ -572,7 +572,7 @@ def _start_batch(
         cfg, mcap = _launcher_config(missions[i], endpoint, work, timeout_s)
         made.append((i, Launcher(cfg, log_dir=os.path.join(work, "logs", missions[i].uav)), mcap))
     errors: dict[int, str] = {}
-    for i, lch, _ in made:
+    for _, lch, _ in made:
         # The thread that spawns a service must outlive it: the launcher sets PR_SET_PDEATHSIG,
         # which fires when the spawning *thread* exits. So each launcher lives in a thread of its
         # own that starts it, waits for the fleet's end and stops it.
@@ -743,8 +743,8 @@ def summarize(res: FleetResult) -> dict[str, Any]:
     }
     svc_hwm: dict[str, list[float]] = defaultdict(list)
     for r in up:
-        for k, v in r.per_service_hwm_mb.items():
-            svc_hwm[k].append(v)
+        for name, mb in r.per_service_hwm_mb.items():
+            svc_hwm[name].append(mb)
     return {
         "drones_asked": res.asked,
         "drones_started": res.started,
@@ -766,6 +766,11 @@ def summarize(res: FleetResult) -> dict[str, Any]:
         "latency": lat,
         "cpu_s_per_drone": round(statistics.mean([r.cpu_s for r in up] or [0.0]), 2),
         "cpu_start_s_per_drone": round(statistics.mean([r.cpu_start_s for r in up] or [0.0]), 2),
+        "cpu_mission_s_per_drone": round(statistics.mean([r.cpu_s - r.cpu_start_s for r in up] or [0.0]), 2),
+        # Share of the machine's cores the drones used while the missions flew: ~100 % = CPU-bound.
+        "cpu_busy_pct": round(
+            100 * sum(r.cpu_s - r.cpu_start_s for r in up) / max(1e-9, (os.cpu_count() or 1) * res.missions_wall_s)
+        ),
         "hwm_mb_per_drone": round(statistics.mean([r.hwm_mb for r in up] or [0.0]), 0),
         "hwm_mb_per_service": {k: round(statistics.mean(v), 0) for k, v in sorted(svc_hwm.items())},
         # What the machine lost (MemAvailable), per drone: shared pages counted once, unlike VmHWM.
@@ -782,48 +787,92 @@ def summarize(res: FleetResult) -> dict[str, Any]:
     }
 
 
+def _cells(r: dict[str, Any], cols: Sequence[tuple[str, Any]]) -> str:
+    return "| " + " | ".join(str(f(r)) for _, f in cols) + " |"
+
+
+def _lat(k: str, q: str = "p99_ms") -> Any:
+    return lambda r: r["latency"][k][q] if k in r["latency"] else "-"
+
+
+LOSS_COLS: tuple[tuple[str, Any], ...] = (
+    ("drones", lambda r: r["drones_asked"]),
+    ("started", lambda r: r["drones_started"]),
+    ("completed", lambda r: r["completed"]),
+    ("recorded msgs", lambda r: r["recorded_messages"]),
+    ("control msgs", lambda r: r["control_messages"]),
+    ("control lost", lambda r: r["control_lost"]),
+    ("seq gaps, all topics", lambda r: sum(r["seq_gaps"].values())),
+    ("restarts", lambda r: r["restarts"]),
+    ("processes left", lambda r: r["leftover_processes"]),
+)
+LATENCY_COLS: tuple[tuple[str, Any], ...] = (
+    ("drones", lambda r: r["drones_asked"]),
+    ("fault n", _lat("fault", "n")),
+    ("fault p50", _lat("fault", "p50_ms")),
+    ("fault p99", _lat("fault")),
+    ("fault max", _lat("fault", "max_ms")),
+    ("cmd->ack p99", _lat("ack")),
+    ("route p99", _lat("route")),
+    ("problem->plan p50", _lat("plan", "p50_ms")),
+    ("problem->plan p99", _lat("plan")),
+)
+RESOURCE_COLS: tuple[tuple[str, Any], ...] = (
+    ("drones", lambda r: r["drones_asked"]),
+    ("start wall s", lambda r: r["start_wall_s"]),
+    ("mission wall mean / max s", lambda r: f"{r['mission_wall_s']['mean']} / {r['mission_wall_s']['max']}"),
+    ("CPU s per drone (start + mission)", lambda r: f"{r['cpu_start_s_per_drone']} + {r['cpu_mission_s_per_drone']}"),
+    ("CPU busy in missions", lambda r: f"{r['cpu_busy_pct']} %"),
+    ("peak RSS per drone MB (sum VmHWM)", lambda r: r["hwm_mb_per_drone"]),
+    ("RAM per drone MB (MemAvailable drop)", lambda r: r["mem_used_mb_per_drone"]),
+    ("router CPU s / peak RSS MB", lambda r: f"{r['router_cpu_s']} / {r['router_hwm_mb']}"),
+)
+
+
+def _table(rows: list[dict[str, Any]], cols: Sequence[tuple[str, Any]]) -> list[str]:
+    return ["| " + " | ".join(h for h, _ in cols) + " |", "|" + "---|" * len(cols), *(_cells(r, cols) for r in rows)]
+
+
 def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> None:
+    """The figures as markdown; the analysis of what limits N is in the hand-written part below."""
     lines = [
-        "# Several drones on one mesh: load test",
+        "# Several drones on one mesh: load test (issue 8 item 5)",
         "",
-        f"Command: `{cmd}`",
+        f"Command: `{cmd}` ({os.cpu_count()} cores shared with other work; load average at start {load}).",
         "",
-        "Each drone has its own 7 processes (vehicle simulator, paths, planning, fault, goals, mission, recorder)",
-        "started by its own Launcher joining ONE router; missions (2-4 take_image goals on campus/farm, drawn from",
-        "the seed) all start at once. Control topics lost = seq gaps per (topic, publisher) in the recordings plus",
-        "requests without their answer (command->ack/done, problem->plan, fault query->decision, paths request->reply).",
-        "Latencies: a passive observer process timestamps arrivals (time.monotonic) of question and answer.",
-        f"Machine: {os.cpu_count()} cores, shared with other work during the run (load average at start: {load}).",
+        "Each drone has its own 7 processes (vehicle simulator, paths, planning, fault, goals, mission,",
+        "recorder), started by its own Launcher joining ONE router; the missions (2-4 take_image goals on",
+        "campus/farm, drawn from the seed) all start at once and run in simulated time as fast as the CPU",
+        "allows. *Control lost* = seq gaps per (topic, publisher) on control topics in the recordings plus",
+        "requests without an answer (command -> ack and done, problem -> plan, fault query -> decision,",
+        "paths request -> reply). Latencies (ms, wall): a passive observer process timestamps the arrival",
+        "(time.monotonic) of the question and of its answer.",
         "",
-        "| drones asked | started | completed | control msgs | control lost | seq gaps (all topics) | fault p50 / p99 ms"
-        " | plan p99 ms | route p99 ms | cmd->ack p99 ms | wall per mission mean / max s | start wall s"
-        " | CPU s per drone | peak RSS MB per drone | router CPU s | leftover |",
-        "|" + "---|" * 16,
+        "## Delivery",
+        "",
+        *_table(rows, LOSS_COLS),
+        "",
+        "## Latency (ms)",
+        "",
+        *_table(rows, LATENCY_COLS),
+        "",
+        "## Resources",
+        "",
+        *_table(rows, RESOURCE_COLS),
+        "",
+        "Peak RSS per service process (MB, mean over drones):",
+        "",
     ]
     for r in rows:
-        lat = r["latency"]
-
-        def p(k: str, q: str = "p99_ms") -> str:
-            return str(lat[k][q]) if k in lat else "-"
-
-        lines.append(
-            f"| {r['drones_asked']} | {r['drones_started']} | {r['completed']} | {r['control_messages']} | {r['control_lost']}"
-            f" | {sum(r['seq_gaps'].values())} | {p('fault', 'p50_ms')} / {p('fault')} | {p('plan')} | {p('route')} | {p('ack')}"
-            f" | {r['mission_wall_s']['mean']} / {r['mission_wall_s']['max']} | {r['start_wall_s']} | {r['cpu_s_per_drone']}"
-            f" | {r['hwm_mb_per_drone']:.0f} | {r['router_cpu_s']} | {r['leftover_processes']} |"
-        )
-    lines += ["", "Peak RSS per service process (MB, mean over drones):", ""]
+        per = ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items())
+        lines.append(f"- N={r['drones_asked']}: {per}")
+    lines += ["", "Runs:", ""]
     for r in rows:
+        mem = r["mem_available_mb"]
         lines.append(
-            f"- N={r['drones_asked']}: " + ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items())
-        )
-    lines += ["", "Limits seen:", ""]
-    for r in rows:
-        extra = f"; limit: {r['limit']}" if r["limit"] else ""
-        lines.append(
-            f"- N={r['drones_asked']}: statuses {r['statuses']}; memory available {r['mem_available_mb']['before']} MB before,"
-            f" {r['mem_available_mb']['min']} MB at the lowest; restarts {r['restarts']}; recordings complete"
-            f" {r['recordings_complete']}{extra}"
+            f"- N={r['drones_asked']}: statuses {r['statuses']}; MemAvailable {mem['before']} MB before,"
+            f" {mem['min']} MB at the lowest; recordings complete: {r['recordings_complete']}"
+            + (f"; limit: {r['limit']}" if r["limit"] else "")
         )
     lines.append("")
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
@@ -849,7 +898,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.servic
         ap.add_argument("--endpoint", required=True)
         ap.add_argument("--out", required=True)
         a = ap.parse_args(argv[1:])
-        return guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out))
+        orc: int = guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out))
+        return orc
     single = argv[:1] == ["run"]
     ap = ArgParser(prog=prog, description=__doc__.splitlines()[0])
     if single:

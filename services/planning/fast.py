@@ -128,7 +128,7 @@ class Domain:
             return None
         dur = self.task_s[k]
         after = s.battery - self.rate * dur
-        if after - self.home[t.region] < self.i.reserve + EPS:
+        if after < self.i.region_margin + EPS or after - self.home[t.region] < self.i.reserve + EPS:
             return None
         if t.kind == "take_image":
             if not s.clean:

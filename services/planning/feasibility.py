@@ -52,7 +52,9 @@ def need_pct(inst: Instance, t: Task, bases: list[str] | None = None) -> tuple[f
         leg = rate * (inst.climb_s + d / v)
         reach = leg + max(inst.region_margin, back + inst.reserve)
         best_reach = min(best_reach, reach)
-        best = min(best, leg + max(inst.region_margin, rate * inst.task_s(t) + back + inst.reserve))
+        # The model's conditions on a task: region_margin left after it, and the reserve at the
+        # nearest base after flying there.
+        best = min(best, leg + rate * inst.task_s(t) + max(inst.region_margin, back + inst.reserve))
     return best, best_reach
 
 
@@ -65,7 +67,7 @@ def _from_start(inst: Instance, t: Task) -> bool:
     rate, v = inst.discharge, inst.speed
     leg = rate * ((inst.climb_s if inst.landed0 else 0.0) + d / v)
     back = rate * (home / v + inst.climb_s)
-    return bool(leg + max(inst.region_margin, rate * inst.task_s(t) + back + inst.reserve) <= inst.battery0)
+    return bool(leg + rate * inst.task_s(t) + max(inst.region_margin, back + inst.reserve) <= inst.battery0)
 
 
 def infeasible_reason(inst: Instance) -> str:

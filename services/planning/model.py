@@ -140,6 +140,7 @@ def _domain() -> tuple[dict[str, Any], dict[str, DurativeAction], UserType, User
     ti.add_condition(StartTiming(), is_region(ti.r))
     ti.add_condition(StartTiming(), camera_clean())
     ti.add_condition(StartTiming(), GE(to_base_after(ti.r, s), reserve()))
+    ti.add_condition(StartTiming(), GE(Minus(battery(), Times(discharge(), s)), region_margin()))
     ti.add_decrease_effect(StartTiming(), battery(), Times(discharge(), s))
     ti.add_effect(EndTiming(), imaged(ti.r), True)
 
@@ -152,6 +153,7 @@ def _domain() -> tuple[dict[str, Any], dict[str, DurativeAction], UserType, User
     pu.add_condition(StartTiming(), GE(tank_loads(), 1))
     pu.add_condition(StartTiming(), Equals(tank_agent(), agent_id(pu.a)))
     pu.add_condition(StartTiming(), GE(to_base_after(pu.r, s), reserve()))
+    pu.add_condition(StartTiming(), GE(Minus(battery(), Times(discharge(), s)), region_margin()))
     pu.add_decrease_effect(StartTiming(), battery(), Times(discharge(), s))
     pu.add_decrease_effect(StartTiming(), tank_loads(), 1)
     pu.add_effect(EndTiming(), pulverized(pu.r, pu.a), True)

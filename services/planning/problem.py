@@ -76,6 +76,14 @@ class Instance:
         return length / self.speed
 
 
+ABORT_BAND_PCT = 5.0
+
+
+def _alt_change_m(prof: DroneProfile, task_alt_m: float) -> float:
+    """The climb to a task's altitude and back, as metres flown at cruise speed."""
+    return 2.0 * abs(task_alt_m - prof.transit_alt_m) / prof.climb_speed_mps * prof.cruise_speed_mps
+
+
 def goal_task(g: Goal, profile: DroneProfile) -> Task:
     if g.action == "take_image":
         return Task("take_image", g.region)
@@ -133,8 +141,11 @@ def instance(p: PlanningProblem) -> Instance:
         agents=agents,
         tasks=tasks,
         dist=dist,
-        survey_m={r: c.survey_m for r, c in cov.items()},
-        spray_m={r: c.spray_m for r, c in cov.items()},
+        # The drone climbs from the transit altitude to the survey (or spray) altitude and comes
+        # back: that time, as distance at cruise speed, belongs to the task (measured: without
+        # it a survey took 21 % longer than planned and fault detection saw a 1.23x drain).
+        survey_m={r: c.survey_m + _alt_change_m(prof, prof.camera.survey_alt_m) for r, c in cov.items()},
+        spray_m={r: c.spray_m + _alt_change_m(prof, prof.tank.spray_alt_m) for r, c in cov.items()},
         speed=prof.cruise_speed_mps,
         discharge=p.discharge_pct_s,
         recharge=prof.battery.recharge_pct_s,
@@ -142,7 +153,10 @@ def instance(p: PlanningProblem) -> Instance:
         refill_s=prof.tank.refill_s,
         clean_s=prof.camera.clean_s,
         tank_capacity=prof.tank.loads,
-        region_margin=prof.region_margin_pct,
+        # Fault detection sends the drone home at abort_pct (20 %) between actions: a plan that
+        # leaves it lower anywhere in the air would be cut short, so the margin after every
+        # airborne action is at least the abort level plus a band for the rate's uncertainty.
+        region_margin=max(prof.region_margin_pct, prof.abort_pct + ABORT_BAND_PCT),
         base_margin=prof.base_margin_pct,
         reserve=prof.reserve_pct,
         battery0=st.battery_pct,

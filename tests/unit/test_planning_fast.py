@@ -32,7 +32,7 @@ def image(region: str) -> Goal:
     return Goal(action="take_image", region=region)
 
 
-@pytest.mark.parametrize(("seed", "n", "health"), [(1, 2, 1.0), (2, 4, 0.7), (3, 5, 0.5), (6, 6, 0.3), (5, 6, 1.0)])
+@pytest.mark.parametrize(("seed", "n", "health"), [(1, 2, 1.0), (2, 4, 0.7), (3, 5, 0.5), (2, 6, 0.3), (5, 6, 1.0)])
 def test_every_plan_validates_and_ends_landed_at_the_end(seed: int, n: int, health: float) -> None:
     p = generated_problem(seed, n, health=health)
     r = solve(p, "auto")
@@ -57,7 +57,7 @@ def test_recharge_appears_when_the_battery_does_not_suffice() -> None:
     long_ = line_problem(XS, goals, end="base_2", survey_m=4000.0)  # 144 % of battery in surveys alone
     n = names(plan_of(long_))
     assert n.count("recharge_battery") >= 1
-    short = line_problem(XS, goals, end="base_2", survey_m=1000.0)
+    short = line_problem(XS, goals, end="base_2", survey_m=400.0)
     assert names(plan_of(short)).count("recharge_battery") == 0
 
 
@@ -188,3 +188,24 @@ def test_at_the_goal_region_with_a_wrong_tank_it_goes_to_refill_and_comes_back()
     r = plan_of(line_problem(XS, [spray("region_1", "A")], state=st))
     assert names(r)[:3] == ["go_to_base", "recharge_input", "go_to"]
     assert r.actions[1].args[1] == "A" and r.actions[2].args[1] == "region_1"
+
+
+def test_nothing_left_and_landed_at_the_end_is_an_empty_valid_plan() -> None:
+    p = line_problem(XS, [image("region_1")], achieved=[image("region_1")])
+    r = plan_of(p)
+    assert r.actions == [] and r.makespan_s == 0.0
+
+
+def test_the_pre_check_agrees_with_the_search_at_the_threshold() -> None:
+    from harpia.services.planning.feasibility import need_pct
+
+    def need(survey: float) -> float:
+        inst = instance(line_problem(XS, [image("region_1")], survey_m=survey))
+        return need_pct(inst, inst.tasks[0])[0]
+
+    a, b = need(0.0), (need(1000.0) - need(0.0)) / 1000.0
+    for target, feasible in ((99.5, True), (100.5, False)):
+        p = line_problem(XS, [image("region_1")], survey_m=(target - a) / b)
+        r = solve(p, "fast")
+        assert isinstance(r, Plan) == feasible, r
+        assert (fast.solve(instance(p)) is not None) == feasible  # the search agrees

@@ -14,13 +14,13 @@ from harpia.services.planning.synthetic import generated_problem
 pytestmark = pytest.mark.integration
 
 # Seeded farms on which TAMER answers within seconds here (it takes minutes on some 3-4 goal ones).
-CASES = [(2, 2, 1.0), (4, 2, 1.0), (2, 3, 1.0), (2, 3, 0.7)]
+CASES = [(2, 2, 1.0), (4, 2, 1.0), (2, 3, 1.0), (3, 2, 0.5)]
 
 
 @pytest.mark.parametrize(("seed", "n", "health"), CASES)
 def test_fast_is_never_worse_than_tamer(seed: int, n: int, health: float) -> None:
     p = generated_problem(seed, n, health=health)
-    ref = solve(p, "tamer", time_cap_s=20.0)
+    ref = solve(p, "tamer", time_cap_s=25.0)
     mine = solve(p, "fast")
     assert isinstance(ref, Plan) and ref.validated and ref.planner == "tamer", ref
     assert isinstance(mine, Plan) and mine.validated

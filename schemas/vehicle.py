@@ -126,7 +126,14 @@ class MotorOut(_Fault, frozen=True, kw_only=True, tag="motor_out"):
     """A motor fails: the vehicle lands where it is and cannot take off again."""
 
 
-Fault = HealthDrop | CapacityLoss | WindChange | GpsNoise | TelemetryDropout | MotorOut
+class LinkLoss(_Fault, frozen=True, kw_only=True, tag="link_loss"):
+    """The radio link to the mesh is cut for `duration_s`: nothing the vehicle sends gets out and
+    no command gets in. After the vehicle's link timeout it returns to the nearest base."""
+
+    duration_s: Annotated[float, msgspec.Meta(gt=0.0, le=1e7)]
+
+
+Fault = HealthDrop | CapacityLoss | WindChange | GpsNoise | TelemetryDropout | MotorOut | LinkLoss
 
 
 class FaultScenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):

@@ -7,7 +7,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 tree=$(mktemp -d)
 trap 'rm -rf "$tree"' EXIT
 mkdir -p "$tree/harpia"
-for f in "$root"/harpia/*.py; do ln -s "$f" "$tree/harpia/$(basename "$f")"; done
+for f in "$root"/cli/*.py; do ln -s "$f" "$tree/harpia/$(basename "$f")"; done
 for d in schemas services replay deploy maps pddl; do ln -s "$root/$d" "$tree/harpia/$d"; done
 cd "$tree"
 exec "${MYPY:-mypy}" --strict --ignore-missing-imports --no-incremental --explicit-package-bases -p harpia "$@"

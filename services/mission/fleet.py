@@ -233,7 +233,7 @@ def mem_available_kb() -> int:
 
 
 # ---- the observer: a passive process timestamping arrivals -------------------------------------
-def observe(endpoint: str, out: str) -> int:
+def observe(endpoint: str, out: str, lease_ms: int = 0) -> int:
     """Subscribe to every drone's control keys, keep (monotonic time, key, payload) per sample,
     write them as JSON lines at SIGTERM. The callback only appends: the time is taken on Zenoh's
     thread as the sample arrives, not when some loop gets to it."""
@@ -248,7 +248,8 @@ def observe(endpoint: str, out: str) -> int:
     def cb(s: zenoh.Sample) -> None:
         got.append((time.monotonic(), str(s.key_expr), s.payload.to_bytes()))
 
-    session = open_session(make_config("client", [endpoint]), endpoint)
+    extra = {"transport/link/tx/lease": lease_ms} if lease_ms else None
+    session = open_session(make_config("client", [endpoint], extra=extra), endpoint)
     try:
         subs = [session.declare_subscriber(f"harpia/*/{k}", cb) for k in OBSERVED]
         token = session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/fleet-observer/observer")
@@ -406,11 +407,46 @@ class FleetResult:
     runner_hwm_mb: float = 0.0
     leftover: list[int] = field(default_factory=list)
     limit: str = ""  # why fewer drones than asked were started
+    lease_ms: int = 0
     mem_available_before_mb: float = 0.0
     mem_available_min_mb: float = 0.0
 
 
-def _launcher_config(d: DroneMission, endpoint: str, work: str, engine_timeout: float) -> tuple[Any, str]:
+def zenoh_configs(endpoint: str, work: str, lease_ms: int) -> tuple[str, str]:
+    """JSON5 files for the router and for every client with this lease (ms): the project's
+    make_config settings otherwise. The lease is how long a peer may stay silent before its session
+    (and with it its liveliness tokens) is dropped; 1 s by default (zenoh_bus.make_config)."""
+    common = {
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
+        "transport": {"link": {"tx": {"lease": lease_ms}}},
+    }
+    router = {
+        **common,
+        "mode": "router",
+        "listen": {"endpoints": [endpoint]},
+        "timestamping": {"enabled": {"router": True}},
+    }
+    client = {
+        **common,
+        "mode": "client",
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+        "connect": {
+            "endpoints": [endpoint],
+            "timeout_ms": 60000,
+            "exit_on_failure": True,
+            "retry": {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2},
+        },
+    }
+    paths = os.path.join(work, "zenoh-router.json5"), os.path.join(work, "zenoh-client.json5")
+    for path, doc in zip(paths, (router, client), strict=True):
+        with open(path, "w") as f:
+            json.dump(doc, f, indent=1)  # JSON is JSON5
+    return paths
+
+
+def _launcher_config(
+    d: DroneMission, endpoint: str, work: str, engine_timeout: float, client_conf: str = ""
+) -> tuple[Any, str]:
     from harpia.deploy.config import LauncherConfig, LauncherOptions, MeshConfig, MissionOptions, ServiceSpec
     from harpia.deploy.launcher import Launcher
 
@@ -418,12 +454,13 @@ def _launcher_config(d: DroneMission, endpoint: str, work: str, engine_timeout: 
     with open(mission_path, "w") as f:
         json.dump(d.mission, f)
     mcap = os.path.join(work, f"{d.uav}.mcap")
+    zconf = ["--zenoh-config", client_conf] if client_conf else []
     services = [
         ServiceSpec(
             name=s,
             module=f"harpia.services.{s}.service",
             restart=False,
-            args=["--start", d.mission["start"]] if s == "vehicle" else [],
+            args=(["--start", d.mission["start"]] if s == "vehicle" else []) + zconf,
         )
         for s in SERVICES
     ]
@@ -439,7 +476,7 @@ def _launcher_config(d: DroneMission, endpoint: str, work: str, engine_timeout: 
         name="recorder",
         module="harpia.replay.recorder",
         restart=False,
-        args=["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs)],
+        args=["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs), *zconf],
     )
     return LauncherConfig(mesh=cfg.mesh, mission=cfg.mission, launcher=cfg.launcher, services=[rec, *services]), mcap
 
@@ -452,27 +489,29 @@ def run_fleet(
     batch: int = 4,
     engine: str = "auto",
     say: Any = None,
+    lease_ms: int = 0,
 ) -> FleetResult:
     """Fly every mission at once on one router; stop everything; the figures.
 
     Drones are started `batch` at a time (their launchers in parallel threads); before each batch
     the memory left is checked, and no more drones are added when less than MEM_RESERVE_KB would
-    remain (estimated from the drones already up): `limit` then says so."""
+    remain (estimated from the drones already up): `limit` then says so. `lease_ms` > 0 gives the
+    router and every service process a Zenoh config with that lease (0: the project's default)."""
     from harpia.deploy.launcher import Launcher
 
     log = say or (lambda _m: None)
     os.makedirs(work, exist_ok=True)
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    res = FleetResult(asked=len(missions), mem_available_before_mb=mem_available_kb() / 1024)
+    res = FleetResult(asked=len(missions), mem_available_before_mb=mem_available_kb() / 1024, lease_ms=lease_ms)
     res.mem_available_min_mb = res.mem_available_before_mb
     res.results = [DroneResult(uav=d.uav, mission=d.mission["name"]) for d in missions]
     groups: list[int] = []
     launchers: list[tuple[int, Launcher, str]] = []
     holders: list[_Holder] = []
-    router = _spawn(
-        [sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint], os.path.join(work, "router.log")
-    )
+    router_conf, client_conf = zenoh_configs(endpoint, work, lease_ms) if lease_ms else ("", "")
+    router_cmd = [sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint]
+    router = _spawn(router_cmd + (["--config", router_conf] if router_conf else []), os.path.join(work, "router.log"))
     groups.append(router.pid)
     observer: subprocess.Popen[bytes] | None = None
     obs_out = os.path.join(work, "observer.jsonl")
@@ -488,6 +527,8 @@ def run_fleet(
                 endpoint,
                 "--out",
                 obs_out,
+                "--lease-ms",
+                str(lease_ms),
             ],
             os.path.join(work, "observer.log"),
             stdout=subprocess.PIPE,
@@ -511,7 +552,7 @@ def run_fleet(
                 break
             before = avail
             started = _start_batch(
-                missions, chunk, endpoint, work, start_timeout_s, launchers, groups, res, log, holders
+                missions, chunk, endpoint, work, start_timeout_s, launchers, groups, res, log, holders, client_conf
             )
             if not started:
                 break
@@ -523,7 +564,7 @@ def run_fleet(
         res.started = len(launchers)
         log(f"fleet: {res.started} drones live in {res.start_wall_s:.1f} s; missions start")
         if launchers:
-            _fly(missions, launchers, endpoint, timeout_s, engine, res, log)
+            _fly(missions, launchers, endpoint, timeout_s, engine, res, log, lease_ms)
         res.mem_available_min_mb = min(res.mem_available_min_mb, mem_available_kb() / 1024)
         for idx, lch, _ in launchers:
             _drone_stats(lch, res.results[idx])
@@ -564,12 +605,13 @@ def _start_batch(
     res: FleetResult,
     log: Any,
     holders: list[_Holder],
+    client_conf: str,
 ) -> bool:
     from harpia.deploy.launcher import Launcher
 
     made = []
     for i in chunk:
-        cfg, mcap = _launcher_config(missions[i], endpoint, work, timeout_s)
+        cfg, mcap = _launcher_config(missions[i], endpoint, work, timeout_s, client_conf)
         made.append((i, Launcher(cfg, log_dir=os.path.join(work, "logs", missions[i].uav)), mcap))
     errors: dict[int, str] = {}
     for _, lch, _ in made:
@@ -618,15 +660,17 @@ def _fly(
     engine: str,
     res: FleetResult,
     log: Any,
+    lease_ms: int = 0,
 ) -> None:
-    """Publish every MissionStart back to back, then collect the summaries (bounded)."""
+    """Publish every MissionStart back to back, then collect the summaries (bounded). A drone
+    that lost a service (its launcher does not restart it here) is given up at once."""
     from harpia.schemas.drone import load_profile
     from harpia.schemas.geo import resolve_map
     from harpia.schemas.goals import GoalAck, MissionStart
     from harpia.schemas.mission import MissionSummary
     from harpia.schemas.missionfile import parse_mission
     from harpia.schemas.topics import decode, split_key, topic
-    from harpia.services.mesh.zenoh_bus import ZenohBus
+    from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
 
     profile = load_profile(None)
     by_uav = {missions[i].uav: i for i, _, _ in launchers}
@@ -636,7 +680,10 @@ def _fly(
         starts[uav] = MissionStart(
             mission=parse_mission(d.mission, resolve_map(d.map), profile, uav), engine=engine, uav=uav
         )
-    with ZenohBus(uav="fleet", endpoint=endpoint) as bus:
+    extra = {"transport/link/tx/lease": lease_ms} if lease_ms else None
+    conf = make_config("client", [endpoint], extra=extra)
+    lch_of = {missions[i].uav: lch for i, lch, _ in launchers}
+    with ZenohBus(uav="fleet", endpoint=endpoint, config=conf) as bus:
         for uav in by_uav:
             bus.subscribe(topic("mission/status"), uav)
             bus.subscribe(topic("goals/accepted"), uav)
@@ -648,7 +695,16 @@ def _fly(
         t0 = min(t_start.values())
         deadline = t0 + timeout_s
         waiting = set(by_uav)
+        next_look = 0.0
         while waiting and time.monotonic() < deadline:
+            if time.monotonic() >= next_look:
+                next_look = time.monotonic() + 0.5
+                for uav in list(waiting):
+                    # restart = false: a service whose process is gone stays gone.
+                    lost = {*SERVICES, "recorder"} - set(lch_of[uav].pids())
+                    if lost:
+                        res.results[by_uav[uav]].status = "lost a service: " + ", ".join(sorted(lost))
+                        waiting.discard(uav)
             env = bus.recv(0.2)
             if env is None:
                 continue
@@ -748,6 +804,7 @@ def summarize(res: FleetResult) -> dict[str, Any]:
     return {
         "drones_asked": res.asked,
         "drones_started": res.started,
+        "lease_ms": res.lease_ms,
         "limit": res.limit,
         "completed": sum(r.status == "completed" for r in res.results),
         "statuses": dict(Counter(r.status for r in rs)),
@@ -787,6 +844,10 @@ def summarize(res: FleetResult) -> dict[str, Any]:
     }
 
 
+def _label(r: dict[str, Any]) -> str:
+    return f"{r['drones_asked']}" + (f" (lease {r['lease_ms'] / 1000:g} s)" if r.get("lease_ms") else "")
+
+
 def _cells(r: dict[str, Any], cols: Sequence[tuple[str, Any]]) -> str:
     return "| " + " | ".join(str(f(r)) for _, f in cols) + " |"
 
@@ -796,7 +857,7 @@ def _lat(k: str, q: str = "p99_ms") -> Any:
 
 
 LOSS_COLS: tuple[tuple[str, Any], ...] = (
-    ("drones", lambda r: r["drones_asked"]),
+    ("drones", _label),
     ("started", lambda r: r["drones_started"]),
     ("completed", lambda r: r["completed"]),
     ("recorded msgs", lambda r: r["recorded_messages"]),
@@ -807,7 +868,7 @@ LOSS_COLS: tuple[tuple[str, Any], ...] = (
     ("processes left", lambda r: r["leftover_processes"]),
 )
 LATENCY_COLS: tuple[tuple[str, Any], ...] = (
-    ("drones", lambda r: r["drones_asked"]),
+    ("drones", _label),
     ("fault n", _lat("fault", "n")),
     ("fault p50", _lat("fault", "p50_ms")),
     ("fault p99", _lat("fault")),
@@ -818,7 +879,7 @@ LATENCY_COLS: tuple[tuple[str, Any], ...] = (
     ("problem->plan p99", _lat("plan")),
 )
 RESOURCE_COLS: tuple[tuple[str, Any], ...] = (
-    ("drones", lambda r: r["drones_asked"]),
+    ("drones", _label),
     ("start wall s", lambda r: r["start_wall_s"]),
     ("mission wall mean / max s", lambda r: f"{r['mission_wall_s']['mean']} / {r['mission_wall_s']['max']}"),
     ("CPU s per drone (start + mission)", lambda r: f"{r['cpu_start_s_per_drone']} + {r['cpu_mission_s_per_drone']}"),
@@ -865,12 +926,12 @@ def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> 
     ]
     for r in rows:
         per = ", ".join(f"{k} {v:.0f}" for k, v in r["hwm_mb_per_service"].items())
-        lines.append(f"- N={r['drones_asked']}: {per}")
+        lines.append(f"- N={_label(r)}: {per}")
     lines += ["", "Runs:", ""]
     for r in rows:
         mem = r["mem_available_mb"]
         lines.append(
-            f"- N={r['drones_asked']}: statuses {r['statuses']}; MemAvailable {mem['before']} MB before,"
+            f"- N={_label(r)}: statuses {r['statuses']}; MemAvailable {mem['before']} MB before,"
             f" {mem['min']} MB at the lowest; recordings complete: {r['recordings_complete']}"
             + (f"; limit: {r['limit']}" if r["limit"] else "")
         )
@@ -881,13 +942,22 @@ def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> 
 
 
 # ---- command line ------------------------------------------------------------------------------------
-def _sizes(text: str) -> list[int]:
-    try:
-        out = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise InputError(f"--sizes {text!r}: not a comma-separated list of integers") from None
-    if not out or any(n < 1 or n > 64 for n in out):
-        raise InputError(f"--sizes {text!r}: each size must be in 1..64")
+def _sizes(text: str) -> list[tuple[int, int]]:
+    """ "1,4,16,32@5000" -> [(1, 0), (4, 0), (16, 0), (32, 5000)]: fleet size, Zenoh lease (ms)."""
+    out = []
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        n, _, lease = item.partition("@")
+        try:
+            pair = int(n), int(lease or 0)
+        except ValueError:
+            raise InputError(f"--sizes {text!r}: {item!r} is not N or N@LEASE_MS") from None
+        if not 1 <= pair[0] <= 64 or not (pair[1] == 0 or 100 <= pair[1] <= 600_000):
+            raise InputError(f"--sizes {text!r}: {item!r}: N in 1..64, lease 0 or 100..600000 ms")
+        out.append(pair)
+    if not out:
+        raise InputError(f"--sizes {text!r}: no fleet size")
     return out
 
 
@@ -897,15 +967,17 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.servic
         ap = ArgParser(prog=f"{prog} observe")
         ap.add_argument("--endpoint", required=True)
         ap.add_argument("--out", required=True)
+        ap.add_argument("--lease-ms", type=int, default=0)
         a = ap.parse_args(argv[1:])
-        orc: int = guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out))
+        orc: int = guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out, a.lease_ms))
         return orc
     single = argv[:1] == ["run"]
     ap = ArgParser(prog=prog, description=__doc__.splitlines()[0])
     if single:
         ap.add_argument("--drones", type=int, default=2)
+        ap.add_argument("--lease-ms", type=int, default=0, help="Zenoh lease of every session (0: default 1 s)")
     else:
-        ap.add_argument("--sizes", default="1,4,16", help="fleet sizes to run, e.g. 1,4,16")
+        ap.add_argument("--sizes", default="1,4,16", help="fleet sizes, e.g. 1,4,16,32@5000 (@: Zenoh lease ms)")
         ap.add_argument("--report", default="docs/bench/fleet.md")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--maps", default="campus,farm", help="maps the drones fly, in turn")
@@ -919,22 +991,25 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.servic
     def say(m: str) -> None:
         print(m, file=sys.stderr, flush=True)
 
-    def one(n: int) -> dict[str, Any]:
-        work = os.path.join(a.work, f"n{n}")
-        res = run_fleet(fleet_missions(n, a.seed, maps), work, a.timeout, batch=a.batch, engine=a.engine, say=say)
+    def one(n: int, lease_ms: int) -> dict[str, Any]:
+        work = os.path.join(a.work, f"n{n}" + (f"-lease{lease_ms}" if lease_ms else ""))
+        missions = fleet_missions(n, a.seed, maps)
+        res = run_fleet(missions, work, a.timeout, batch=a.batch, engine=a.engine, say=say, lease_ms=lease_ms)
         return summarize(res)
 
     def body() -> int:
         if a.batch < 1:
             raise InputError(f"--batch {a.batch}: must be at least 1")
         if single:
-            out = one(a.drones)
+            if a.lease_ms and not 100 <= a.lease_ms <= 600_000:
+                raise InputError(f"--lease-ms {a.lease_ms}: 0 or 100..600000")
+            out = one(a.drones, a.lease_ms)
             print_json(out)
             return 0 if out["completed"] == a.drones and out["control_lost"] == 0 else 1
         load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
         rows = []
-        for n in _sizes(a.sizes):
-            rows.append(one(n))
+        for n, lease in _sizes(a.sizes):
+            rows.append(one(n, lease))
             print(json.dumps(rows[-1]), flush=True)
         write_report(rows, a.report, f"{prog} " + " ".join(argv), load)
         say(f"wrote {a.report}")

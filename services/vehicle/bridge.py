@@ -42,15 +42,17 @@ from harpia.services.vehicle.mavlink_link import SPRAY_SERVO, mav, open_link, pa
 from harpia.services.vehicle.sim import Ground, Result, Sim, make_sim
 from harpia.services.vehicle.wind import WindConfig
 
-LINK_GIVE_UP_S = 30.0  # wall seconds without the vehicle before a command fails
+LINK_GIVE_UP_S = 30.0  # wall seconds after the link is declared lost before the command in flight fails
 MIN_WAIT_WALL_S = 5.0  # a timeout on the vehicle's clock also needs this much wall time (fast SITL)
 REL = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 Item = tuple[int, int, tuple[float, float, float, float], float, float, float]
 
 
 class Bridge:
-    def __init__(self, bus: Bus, link: VehicleLink, mirror: Sim, telemetry_hz: float) -> None:
+    def __init__(self, bus: Bus, link: VehicleLink, mirror: Sim, telemetry_hz: float,
+                 give_up_s: float = LINK_GIVE_UP_S) -> None:
         self.bus, self.link, self.mirror = bus, link, mirror
+        self.give_up_s = give_up_s
         self.period = 1.0 / telemetry_hz
         self.next_tel = 0.0
         self.seq: dict[str, int] = {}
@@ -115,8 +117,9 @@ class Bridge:
                 return (False, f"timeout: {what} not done after {vehicle_s:.0f} s")
             if not self.link.up():
                 silent_since = silent_since or time.monotonic()
-                if time.monotonic() - silent_since > LINK_GIVE_UP_S:
-                    return (False, f"link lost during {what}")
+                silent = time.monotonic() - self.link.last_rx
+                if time.monotonic() - silent_since > self.give_up_s:
+                    return (False, f"link lost for {silent:.1f} s during {what}: the vehicle's own failsafe is in charge")
             else:
                 silent_since = None
         return (True, "")
@@ -137,7 +140,8 @@ class Bridge:
         if ok and activity is not None and getattr(activity, "on_done", None) is not None:
             ok, why = activity.on_done(s)
         self.pump(0.0)
-        self.telemetry()
+        if self.link.up():  # a dead link's mirror is stale: no sample rather than a wrong one
+            self.telemetry()
         self.publish(REPLY, CommandDone(cmd_id=cmd.cmd_id, ok=ok, reason=why))
 
     def fly(self, cmd: Any, activity: Any) -> Result:
@@ -257,12 +261,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--telemetry-hz", type=float, default=1.0, help="telemetry rate on the vehicle's clock")
     ap.add_argument("--target-system", type=int, default=0, help="vehicle system id (0: the first heard)")
     ap.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds of silence: link lost")
+    ap.add_argument("--link-give-up", type=float, default=LINK_GIVE_UP_S,
+                    help="wall seconds after the link is lost before the command in flight fails")
     ap.add_argument("--start", default=None, help="(unused by the bridge; accepted for launcher symmetry)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     try:
         ctx = ServiceContext(args)
         if not 0.05 <= args.link_timeout <= 600.0:
             raise HarpiaError(f"--link-timeout {args.link_timeout}: must be in [0.05, 600] s")
+        if not 0.0 <= args.link_give_up <= 3600.0:
+            raise HarpiaError(f"--link-give-up {args.link_give_up}: must be in [0, 3600] s")
         if not 0.0 < args.telemetry_hz <= 50.0:
             raise HarpiaError(f"--telemetry-hz {args.telemetry_hz}: must be in (0, 50]")
         mirror = _mirror(ctx, args.start)
@@ -279,7 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             with ZenohBus(uav=ctx.uav, endpoint=args.endpoint) as bus:
                 link = VehicleLink(conn, mirror, log, args.target_system, link_timeout_s=args.link_timeout)
-                bridge = Bridge(bus, link, mirror, args.telemetry_hz)
+                bridge = Bridge(bus, link, mirror, args.telemetry_hz, give_up_s=args.link_give_up)
                 bridge.run(args.max_seconds)
         finally:
             conn.close()

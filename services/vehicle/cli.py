@@ -2,7 +2,7 @@
 
 harpia sim --map M [--uav U] [--health H] [--seed N] --mavlink URL [--speedup K] [--mavlink-key HEX]
            [--drone P] [--start BASE] [--faults F] [--wind-mean M --wind-dir D --wind-gust G]
-           [--sysid S] [--stream-hz H] [--max-seconds S]
+           [--sysid S] [--stream-hz H] [--max-seconds S] [--link-timeout S]
 e.g. `harpia sim --map farm --mavlink udpout:127.0.0.1:14550` (the port ground stations listen on).
 """
 
@@ -53,7 +53,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
     def body() -> int:
         from harpia.services.vehicle.mavlink_link import open_link, parse_key
         from harpia.services.vehicle.mavsim import MavVehicle
-        from harpia.services.vehicle.sim import make_sim
+        from harpia.services.vehicle.sim import TICKS_PER_S, make_sim
 
         fmap = resolve_map(args.map)
         profile = load_profile(args.drone)
@@ -68,9 +68,12 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
         start = args.start or next(iter(fmap.bases))
         if start not in fmap.bases:
             raise InputError(f"--start {start!r}: no such base in map {fmap.name!r}")
+        if not 0.1 <= args.link_timeout <= 3600.0:
+            raise InputError(f"--link-timeout {args.link_timeout}: must be in [0.1, 3600] s of simulated time")
         key = parse_key(args.mavlink_key)
         sim = make_sim(fmap, profile, args.health, args.seed, start, wind_from_args(args),
                        schedule(load_scenario(args.faults)))
+        sim.link_timeout_ticks = round(args.link_timeout * TICKS_PER_S)
         conn = open_link(args.mavlink, args.sysid, 1, key, _log)
         stop = _Stop()
         _log("info", f"vehicle {args.sysid} at {start} on {fmap.name!r}, MAVLink 2 on {args.mavlink}"

@@ -20,7 +20,19 @@ from harpia.schemas.vehicle import CommandAck, CommandDone, Fault, FaultScenario
 from harpia.services.mesh.runner import StepFn
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.faults import schedule
-from harpia.services.vehicle.sim import TICKS_PER_S, Out, Sim, make_sim
+from harpia.services.vehicle.dynamics import Reference
+from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
+from harpia.services.vehicle.sim import (
+    LINK_ABORT,
+    TICKS_PER_S,
+    Activity,
+    Fly,
+    Ground,
+    LinkReport,
+    Out,
+    Sim,
+    make_sim,
+)
 from harpia.services.vehicle.wind import WindConfig
 
 TELEMETRY = "vehicle/telemetry"
@@ -38,29 +50,60 @@ class VehicleState:
 def _telemetry(sim: Sim, out: Out) -> None:
     if not sim.telemetry_blocked():
         out.append((TELEMETRY, sim.telemetry()))
+    elif sim.link_down():
+        sim.link_dropped += 1
+
+
+def _idle(sim: Sim) -> Activity:
+    """What the vehicle does between commands while the link is down: hover or sit."""
+    b = sim.body
+    if sim.airborne:
+        return Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "hold", hold_ticks=10**9)
+    return Ground(10**9)
 
 
 def execute(state: VehicleState, cmd: Any) -> Out:
-    """Run one command to completion; the messages it produces, in order."""
+    """Run one command to completion; the messages it produces, in order.
+
+    While the link is lost, time goes on (the vehicle hovers or sits once the command is over)
+    until it comes back: the mission manager cannot send anything meanwhile, and the CommandDone
+    is what it waits for. A loss that outlasted the link timeout ends the command with ok=False."""
     sim = state.sim
     state.commands += 1
     out: Out = []
+    if sim.link_down():  # never between commands of one publisher, but a command into a dead link is lost
+        sim.link_commands_lost += 1
+        return out
     _telemetry(sim, out)
     reason, activity = plan(sim, cmd)
     out.append((REPLY, CommandAck(t=sim.t, cmd_id=cmd.cmd_id, accepted=not reason, reason=reason)))
     if reason:
         return out
     ok, why = True, ""
+    report: LinkReport | None = None
     if activity is not None:
         sim.start(activity)
+        idle: Activity | None = None
         while True:
+            if sim.activity is None:
+                if not sim.link_down():
+                    break
+                sim.activity = idle = _idle(sim)
             res = sim.tick()
             out.extend(sim.take())
             if res is not None:
                 ok, why = res
-                break
-            if sim.ticks % state.period_ticks == 0:
+            back = sim.take_link_report()
+            if back is not None:
+                report = back if back.failsafe else report
+                _telemetry(sim, out)  # the state now, for whoever lost track of the vehicle
+            elif sim.ticks % state.period_ticks == 0 and sim.activity is not None:
                 _telemetry(sim, out)
+            if sim.activity is idle and idle is not None and not sim.link_down():
+                sim.activity = None
+                break
+    if report is not None and (ok or why.startswith(LINK_ABORT)):
+        ok, why = False, f"{LINK_ABORT} for {report.lost_s:g} s: failsafe {report.failsafe}"
     out.extend(sim.take())
     _telemetry(sim, out)
     out.append((REPLY, CommandDone(t=sim.t, cmd_id=cmd.cmd_id, ok=ok, reason=why)))
@@ -84,6 +127,7 @@ def make_core(
     telemetry_hz: float = 1.0,
     wind: WindConfig | None = None,
     faults: FaultScenario | list[Fault] | None = None,
+    link_timeout_s: float = DEFAULT_LINK_TIMEOUT_S,
 ) -> tuple[StepFn[VehicleState], VehicleState]:
     base = start_base or next(iter(fmap.bases))
     if base not in fmap.bases:
@@ -92,8 +136,11 @@ def make_core(
         raise InputError(f"health {health}: must be in (0, 1]")
     if not 0.0 < telemetry_hz <= TICKS_PER_S:
         raise InputError(f"--telemetry-hz {telemetry_hz}: must be in (0, {TICKS_PER_S}]")
+    if not 0.1 <= link_timeout_s <= 3600.0:
+        raise InputError(f"--link-timeout {link_timeout_s}: must be in [0.1, 3600] s of simulated time")
     fl = faults.faults if isinstance(faults, FaultScenario) else list(faults or [])
     sim = make_sim(fmap, profile, health, seed, base, wind or WindConfig(), schedule(FaultScenario(faults=fl)))
+    sim.link_timeout_ticks = round(link_timeout_s * TICKS_PER_S)
     period = max(1, round(TICKS_PER_S / telemetry_hz))
     return step, VehicleState(sim=sim, period_ticks=period)
 

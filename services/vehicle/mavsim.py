@@ -82,6 +82,9 @@ class MavVehicle:
         next_stream = next_beat = t0
         while (stop is None or not stop.set) and time.monotonic() - t0 < max_seconds:
             for msg in self.reader.read():
+                if self.sim.link_down():  # an injected link loss: nothing is received
+                    self.sim.link_commands_lost += 1
+                    continue
                 self.handle(msg)
             now = time.monotonic()
             target = tick0 + int((now - t0) * self.speedup * TICKS_PER_S)
@@ -130,8 +133,9 @@ class MavVehicle:
     # ---- outgoing ----
 
     def statustext(self, severity: int, text: str) -> None:
-        self.m.statustext_send(severity, text[:50].encode())
         self.log("info", text)
+        if not self.sim.link_down():
+            self.m.statustext_send(severity, text[:50].encode())
 
     def mode_index(self) -> int:
         return MODES.index(self.sim.mode())
@@ -333,7 +337,8 @@ class MavVehicle:
                 self.running = False
                 self.item_running = None
                 return
-            self.m.mission_item_reached_send(self.item_running)
+            if not self.sim.link_down():
+                self.m.mission_item_reached_send(self.item_running)
             self.current = self.item_running + 1
             self.item_running = None
             self.next_item()

@@ -1,7 +1,7 @@
 """The vehicle service: the simulated drone on the mesh.
 
 `python -m harpia.services.vehicle.service [common options] --start BASE [--faults F]
-[--telemetry-hz H] [--wind-mean M --wind-dir D --wind-gust G]`
+[--telemetry-hz H] [--wind-mean M --wind-dir D --wind-gust G] [--link-timeout S]`
 Input: vehicle/command. Outputs: vehicle/reply (ack, done), vehicle/telemetry (telemetry,
 geofence violations, events). The core (core.py) is pure; this shell only wires options to it.
 """
@@ -18,6 +18,7 @@ from harpia.services.mesh.runner import StepFn
 from harpia.services.mesh.shell import ServiceContext, serve
 from harpia.services.vehicle.core import COMMAND, make_core
 from harpia.services.vehicle.faults import load_scenario
+from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.wind import WindConfig
 
 
@@ -28,6 +29,8 @@ def add_vehicle_args(ap: ArgParser) -> None:
     ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
     ap.add_argument("--wind-dir", type=float, default=0.0, help="direction the wind comes from (deg from north)")
     ap.add_argument("--wind-gust", type=float, default=0.0, help="gust standard deviation (m/s)")
+    ap.add_argument("--link-timeout", type=float, default=DEFAULT_LINK_TIMEOUT_S,
+                    help="simulated seconds without the mesh link before the vehicle returns to the nearest base")
 
 
 def wind_from_args(args: Any) -> WindConfig:
@@ -49,6 +52,7 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
         telemetry_hz=a.telemetry_hz,
         wind=wind_from_args(a),
         faults=load_scenario(a.faults),
+        link_timeout_s=a.link_timeout,
     )
     return core
 

@@ -22,6 +22,7 @@ from harpia.schemas.vehicle import (
     Fault,
     GpsNoise,
     HealthDrop,
+    LinkLoss,
     MotorOut,
     TelemetryDropout,
     WindChange,
@@ -30,6 +31,7 @@ from harpia.services.vehicle import battery
 from harpia.services.vehicle.dynamics import Body, Point3, Reference, integrate, track
 from harpia.services.vehicle.faults import describe
 from harpia.services.vehicle.geofence import Geofence
+from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S, BaseRoute, nearest_base_route
 from harpia.services.vehicle.wgs84 import LocalToWgs84
 from harpia.services.vehicle.wind import Wind, WindConfig
 
@@ -42,9 +44,19 @@ SETTLE_MPS = 0.3
 SETTLE_MAX_TICKS = 60 * TICKS_PER_S
 EMERGENCY_DESCENT_MPS = 3.0
 LAND_BELOW_M = 0.5  # landing references end this far below the ground
+LINK_ABORT = "link lost"  # prefix of the abort reason of the link-loss failsafe
 
 Out = list[tuple[str, msgspec.Struct]]
 Result = tuple[bool, str]
+
+
+@dataclass(frozen=True)
+class LinkReport:
+    """What the vehicle tells the mesh when a lost link comes back."""
+
+    lost_s: float  # how long the link was down
+    failsafe: str  # what the link-loss failsafe did ("" if it did not fire), e.g. "return to base_1"
+    dropped: int  # messages that could not be sent meanwhile
 
 
 class Activity:
@@ -162,6 +174,14 @@ class Sim:
     gps_sigma_m: float = 0.0
     gps_until: int = -1  # tick when GPS noise ends; -1: never
     dropout_until: int = 0
+    link_timeout_ticks: int = round(DEFAULT_LINK_TIMEOUT_S * TICKS_PER_S)
+    link_lost_at: int = -1  # tick the link went down; -1 while it is up
+    link_until: int = 0  # tick it comes back
+    link_failsafe: str = ""  # what the failsafe did during the current loss
+    link_takeover: bool = False  # the running activity is the link failsafe (a battery failsafe may override it)
+    link_dropped: int = 0  # messages not sent during the current loss
+    link_commands_lost: int = 0  # commands that arrived while the link was down (never received)
+    link_report: LinkReport | None = None  # set when the link comes back; the front end takes it
     violation: str = ""  # the zone the drone is in now ("" when clear)
     violations: int = 0
     low_battery: bool = False
@@ -179,6 +199,9 @@ class Sim:
         return self.ticks / TICKS_PER_S
 
     def emit(self, topic: str, msg: msgspec.Struct) -> None:
+        if self.link_lost_at >= 0:  # nothing gets through a dead link
+            self.link_dropped += 1
+            return
         self.out.append((topic, msgspec.structs.replace(msg, t=self.t)))
 
     def event(self, kind: str, text: str) -> None:
@@ -189,7 +212,14 @@ class Sim:
         return out
 
     def telemetry_blocked(self) -> bool:
-        return self.ticks < self.dropout_until
+        return self.ticks < self.dropout_until or self.link_down()
+
+    def link_down(self) -> bool:
+        return self.link_lost_at >= 0
+
+    def take_link_report(self) -> LinkReport | None:
+        r, self.link_report = self.link_report, None
+        return r
 
     def at_base(self) -> str:
         if self.airborne:
@@ -246,6 +276,11 @@ class Sim:
         self.ticks += 1
         # Faults due at the new time fire before anything is reported at that time.
         self.fire_faults()
+        if self.link_lost_at >= 0:
+            if self.ticks >= self.link_until:
+                self.restore_link()
+            elif not self.link_failsafe and self.ticks - self.link_lost_at >= self.link_timeout_ticks:
+                self.link_timeout()
         if act is not None and self.activity is not act:  # a failsafe took over: it goes on
             res = None
         if self.dropout_until and self.ticks == self.dropout_until:
@@ -278,7 +313,7 @@ class Sim:
         if not self.low_battery and self.battery_pct <= p.abort_pct:
             self.low_battery = True
             self.event("low_battery", f"battery {self.battery_pct:.1f} % <= {p.abort_pct:g} %")
-        if self.battery_pct <= FAILSAFE_PCT and not self.abort:
+        if self.battery_pct <= FAILSAFE_PCT and (not self.abort or self.link_takeover):
             self.event("failsafe", f"battery {self.battery_pct:.1f} % <= {FAILSAFE_PCT:g} %: landing here")
             self.emergency_land(f"failsafe: battery {self.battery_pct:.1f} %, landed where it was",
                                 self.profile.climb_speed_mps)
@@ -296,6 +331,44 @@ class Sim:
         ref = Reference([(b.px, b.py, b.pz), (b.px, b.py, -LAND_BELOW_M)], [speed], self.profile.max_accel_mps2 * 0.5)
         self.activity = Fly(ref, "failsafe", lands=True)
         self.abort = reason
+        self.link_takeover = False
+
+    # ---- the link to the mesh ----
+
+    def link_timeout(self) -> None:
+        """The link has been down for the timeout: airborne, abort and return to the nearest base
+        (land here if there is no route); on the ground, or already in a failsafe, stay as is."""
+        if not self.airborne:
+            self.link_failsafe = "none (on the ground)"
+            return
+        if self.abort:
+            self.link_failsafe = "none (already in a failsafe)"
+            return
+        b, p = self.body, self.profile
+        found = nearest_base_route(self.fmap, self.fence, (b.px, b.py))
+        if isinstance(found, BaseRoute):
+            ref = self.route_reference(found.points[1:], p.cruise_speed_mps, max(b.pz, p.transit_alt_m), land=True)
+            self.activity = Fly(ref, "rtl", lands=True)
+            self.link_failsafe = f"return to {found.base}"
+        else:
+            ref = Reference([(b.px, b.py, b.pz), (b.px, b.py, -LAND_BELOW_M)], [p.climb_speed_mps],
+                            p.max_accel_mps2 * 0.5)
+            self.activity = Fly(ref, "failsafe", lands=True)
+            self.link_failsafe = f"landing in place (no route to a base: {found})"
+        self.abort = f"{LINK_ABORT}: failsafe {self.link_failsafe}"
+        self.link_takeover = True
+
+    def restore_link(self) -> None:
+        lost_s = (self.ticks - self.link_lost_at) / TICKS_PER_S
+        fs = self.link_failsafe if self.link_failsafe.startswith(("return", "landing")) else ""
+        self.link_report = LinkReport(lost_s, fs, self.link_dropped)
+        self.link_lost_at, self.link_failsafe, self.link_dropped = -1, "", 0
+        self.event("link_restored", f"link restored after {lost_s:g} s ({self.link_report.dropped} messages lost)")
+        if fs:
+            where = "" if self.airborne else f", landed {'at ' + self.at_base() if self.at_base() else 'away from any base'}"
+            self.event("failsafe", f"link lost for {lost_s:g} s: failsafe {fs}{where}")
+        if self.link_takeover:
+            self.abort = f"{LINK_ABORT} for {lost_s:g} s: failsafe {fs}"
 
     # ---- faults ----
 
@@ -319,6 +392,11 @@ class Sim:
         elif isinstance(f, TelemetryDropout):
             self.dropout_until = self.ticks + max(1, round(f.duration_s * TICKS_PER_S))
             self.event("link_lost", f"telemetry lost for {f.duration_s:g} s")
+        elif isinstance(f, LinkLoss):
+            until = self.ticks + max(1, round(f.duration_s * TICKS_PER_S))
+            if self.link_lost_at < 0:
+                self.link_lost_at, self.link_dropped = self.ticks, 0
+            self.link_until = max(self.link_until, until)  # overlapping losses merge
         elif isinstance(f, MotorOut):
             self.motor_failed = True
             if self.airborne:
@@ -329,6 +407,7 @@ class Sim:
     def start(self, activity: Activity) -> None:
         self.activity = activity
         self.abort = ""
+        self.link_takeover = False
         self.reached.clear()
         self.fire_faults()
 

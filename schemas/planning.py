@@ -90,6 +90,7 @@ class PlanFailure(Message, frozen=True, kw_only=True, tag="plan_failure"):
     kind: Literal["infeasible", "no_plan", "timeout", "invalid_input", "error"]
     reason: str
     planner: str = ""
+    goals: list[Goal] = []  # kind "infeasible": the goals that cannot be done at all (the rest may)
     wall_plan_time_s: NonNeg = 0.0
 
 

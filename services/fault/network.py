@@ -176,6 +176,10 @@ class PlanNetwork:
         for a, b in zip(remaining, self.actions[off:], strict=True):
             if a.name != b.name or a.args != b.args:
                 return -1
+            # Mid-route the mission asks about what is left of the action: same name, less to
+            # use. The network's transitions hold each action's consumption, so it must match.
+            if abs((a.battery_before_pct - a.battery_after_pct) - (b.battery_before_pct - b.battery_after_pct)) > 1e-6:
+                return -1
         return off
 
     def query(self, offset: int, battery_pct: float, ratio_p: F64, nearest_base_pct: float,

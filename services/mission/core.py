@@ -47,11 +47,14 @@ from harpia.schemas.vehicle import (
     Takeoff,
 )
 from harpia.services.mission.expand import Step, destination, expand
+from harpia.services.mission.legs import route_length, split_route
 
 Out = list[tuple[str, msgspec.Struct]]
 
 MAX_SAME_PLANS = 2  # a replan that yields the same plan twice ends the mission
+DETOUR = 1.25  # straight line to a base -> route length, when no route table row applies
 MAX_FAILED_ACTIONS = 3
+MAX_RETURNS = 2  # flights home followed by a replan; the next one ends the mission
 
 
 @dataclass
@@ -71,6 +74,9 @@ class MissionState:
     steps: list[Step] = field(default_factory=list)
     step_i: int = 0
     cmds: list[msgspec.Struct] = field(default_factory=list)
+    chunks: list[FlyRoute] = field(default_factory=list)  # the rest of a long route, flown piecewise
+    chunk_total_m: float = 0.0
+    chunk_left_m: float = 0.0
     expect_problem: str = ""
     expect_query: int = -1
     expect_req: int = -1
@@ -85,6 +91,9 @@ class MissionState:
     plan_times: list[float] = field(default_factory=list)
     planners: Counter[str] = field(default_factory=Counter)
     return_base: str = ""
+    returns: int = 0  # flights home on fault detection's word, each followed by a replan
+    rate_est: float = 0.0  # fault detection's latest discharge estimate (%/s), 0 = none yet
+    dropped: list[Goal] = field(default_factory=list)  # goals found beyond the battery in flight
     end_status: str = ""
     end_reason: str = ""
 
@@ -156,6 +165,10 @@ def step(s: MissionState, topic: str, msg: Any, now: float) -> tuple[MissionStat
     return s, out
 
 
+def _goal_name(g: Goal) -> str:
+    return f"{g.action} {g.region}" + (f" ({g.agent})" if g.agent else "")
+
+
 def _goal_text(m: GoalAdd | GoalRemove) -> str:
     op = "add" if isinstance(m, GoalAdd) else "remove"
     return f"{op} {m.goal.action} {m.goal.region}" + (f" ({m.goal.agent})" if m.goal.agent else "")
@@ -189,8 +202,17 @@ def _on_plan(s: MissionState, m: Plan | PlanFailure, now: float, out: Out) -> No
     if isinstance(m, PlanFailure):
         if s.plan is None:
             _finish(s, "infeasible", m.reason, out)
-        else:
-            _start_return(s, f"replanning failed: {m.reason}", out)
+            return
+        drop = [g for g in m.goals if g in s.goals]
+        if m.kind == "infeasible" and drop:
+            # The battery is weaker than planned at take-off: go on without what it cannot do.
+            for g in drop:
+                s.goals.remove(g)
+                s.dropped.append(g)
+            out.append(_log("warning", f"goals dropped ({m.reason}): {', '.join(_goal_name(g) for g in drop)}"))
+            _request_replan(s, f"goals dropped: {m.reason}", s.rate_est or None, out)
+            return
+        _start_return(s, f"replanning failed: {m.reason}", out)
         return
     if m.same_as_previous:
         s.same_plans += 1
@@ -213,6 +235,8 @@ def _request_replan(s: MissionState, reason: str, discharge: float | None, out: 
     s.replans += 1
     pid = f"{s.problem.problem_id.split('.')[0]}.r{s.replans}"
     t = s.tel
+    if t.mode == "landed" and t.at_base:
+        s.here = t.at_base  # e.g. the vehicle's own failsafe took it home while the link was down
     state = DroneState(
         at=s.here,
         lon=t.lon,
@@ -278,7 +302,10 @@ def _next_action(s: MissionState, now: float, out: Out) -> None:
     if s.index >= len(s.plan.actions):
         t = s.tel
         end = s.problem.mission.end
-        if t is not None and t.mode == "landed" and t.at_base == end:
+        if t is not None and t.mode == "landed" and t.at_base == end and s.dropped:
+            names = ", ".join(_goal_name(g) for g in s.dropped)
+            _finish(s, "aborted", f"landed at {end} without {len(s.dropped)} goals beyond the battery: {names}", out)
+        elif t is not None and t.mode == "landed" and t.at_base == end:
             _finish(s, "completed", "", out)
         else:
             _finish(s, "aborted", f"plan ended away from the end base {end!r}", out)
@@ -317,25 +344,78 @@ def _distance(s: MissionState, a: str, b: str) -> float | None:
     return None
 
 
-def _nearest_base(s: MissionState) -> tuple[str, float]:
-    """The base cheapest to reach from here, and the battery (%) the flight needs."""
+def _nearest_base(s: MissionState, from_here: bool = False) -> tuple[str, float]:
+    """The base cheapest to reach from here, and the battery (%) the flight needs. At a named
+    location the route lengths of the problem say; between locations (`from_here`, mid-route)
+    the straight line does, lengthened by DETOUR for the way around no-fly zones."""
     assert s.problem is not None
-    if s.tel is not None and s.tel.at_base:
+    if s.tel is not None and s.tel.at_base and s.tel.mode == "landed":
         return s.tel.at_base, 0.0
     best, best_m = "", float("inf")
     for b in sorted(s.fmap.bases):
-        m = _distance(s, s.here, b) if s.here else None
+        m = _distance(s, s.here, b) if s.here and not from_here else None
         if m is None and s.tel is not None:
             x, y = s.fmap.to_local(s.tel.lon, s.tel.lat)
             bx, by = s.fmap.bases[b]
-            m = ((x - bx) ** 2 + (y - by) ** 2) ** 0.5
+            m = DETOUR * ((x - bx) ** 2 + (y - by) ** 2) ** 0.5
         if m is not None and m < best_m:
             best, best_m = b, m
     secs = best_m / s.profile.cruise_speed_mps + s.profile.transit_alt_m / s.profile.climb_speed_mps
     return best, secs * s.problem.discharge_pct_s
 
 
+def _mid_leg_query(s: MissionState, out: Out) -> None:
+    """Between two chunks of a long route: the rest of this action, scaled to what is left of
+    its route, and the remaining plan."""
+    assert s.plan is not None and s.problem is not None and s.tel is not None
+    a = s.plan.actions[s.index]
+    left = s.chunk_left_m / s.chunk_total_m if s.chunk_total_m > 0 else 0.0
+    used = a.battery_before_pct - a.battery_after_pct
+    rest = msgspec.structs.replace(
+        a, duration_s=a.duration_s * left, battery_before_pct=a.battery_after_pct + used * left
+    )
+    qid = _next_id(s)
+    s.expect_query = qid
+    s.phase = "fault-mid"
+    out.append(
+        (
+            "fault/query",
+            FaultQuery(
+                query_id=qid,
+                plan_id=s.plan.plan_id,
+                next_index=s.index,
+                remaining=[rest, *s.plan.actions[s.index + 1 :]],
+                battery_pct=s.tel.battery_pct,
+                telemetry_seq=s.tel.seq,
+                planned_discharge_pct_s=s.problem.discharge_pct_s,
+                reserve_pct=s.profile.reserve_pct,
+                abort_pct=s.profile.abort_pct,
+                base_margin_pct=s.profile.base_margin_pct,
+                nearest_base_battery_pct=_nearest_base(s, from_here=True)[1],
+            ),
+        )
+    )
+
+
+def _on_mid_decision(s: MissionState, d: FaultDecision, out: Out) -> None:
+    # Replanning needs the drone at a named location, so mid-route a `replan` finishes the route
+    # when its end is still safe to reach (the boundary's question replans), else returns now.
+    if d.decision == "return" or (d.decision == "replan" and d.p_next < 0.5):
+        s.chunks = []
+        _start_return(s, f"fault detection (mid-route): {d.reason}", out, from_here=True)
+        return
+    s.phase = "acting"
+    s.cmds = [s.chunks.pop(0)]
+    s.chunk_left_m -= route_length(s.fmap, s.cmds[0].waypoints)  # type: ignore[attr-defined]
+    _send(s, out)
+
+
 def _on_decision(s: MissionState, d: FaultDecision, now: float, out: Out) -> None:
+    if d.query_id == s.expect_query and d.discharge_pct_s_est > 0.0:
+        s.rate_est = d.discharge_pct_s_est
+    if s.phase == "fault-mid" and d.query_id == s.expect_query:
+        _on_mid_decision(s, d, out)
+        return
     if s.phase != "fault" or d.query_id != s.expect_query:
         return
     if d.decision == "replan":
@@ -436,9 +516,16 @@ def _on_path(s: MissionState, r: RouteReply | CoverageReply, out: Out) -> None:
         alt = p.camera.survey_alt_m
     elif st.task == "spray":
         alt = p.tank.spray_alt_m
-    s.cmds = [
-        FlyRoute(cmd_id=_next_id(s), waypoints=r.waypoints, speed_mps=p.cruise_speed_mps, alt_m=alt, task=st.task)
+    # Transit and survey routes fly chunk by chunk with a fault check in between (legs.py); a
+    # spray is one FlyRoute because the vehicle spends one tank load per spraying route.
+    pieces = [r.waypoints] if st.task == "spray" else split_route(s.fmap, r.waypoints)
+    s.chunks = [
+        FlyRoute(cmd_id=_next_id(s), waypoints=w, speed_mps=p.cruise_speed_mps, alt_m=alt, task=st.task) for w in pieces
     ]
+    s.chunk_total_m = route_length(s.fmap, r.waypoints)
+    s.chunk_left_m = s.chunk_total_m
+    s.cmds = [s.chunks.pop(0)]
+    s.chunk_left_m -= route_length(s.fmap, s.cmds[0].waypoints)  # type: ignore[attr-defined]
     _send(s, out)
 
 
@@ -463,8 +550,11 @@ def _on_vehicle(s: MissionState, m: CommandAck | CommandDone, now: float, out: O
     if s.cmds:
         _send(s, out)
         return
+    if s.chunks and s.phase == "acting":
+        _mid_leg_query(s, out)
+        return
     if s.phase == "returning":
-        _finish(s, "aborted", s.end_reason, out)
+        _after_return(s, out)
         return
     s.step_i += 1
     _run_step(s, now, out)
@@ -497,6 +587,7 @@ def _achieve(s: MissionState, g: Goal) -> None:
 def _action_failed(s: MissionState, reason: str, out: Out) -> None:
     assert s.plan is not None
     s.failures += 1
+    s.chunks = []
     battery = s.tel.battery_pct if s.tel else 0.0
     out.append(
         (
@@ -514,12 +605,28 @@ def _action_failed(s: MissionState, reason: str, out: Out) -> None:
 # -- the end --------------------------------------------------------------------------------
 
 
-def _start_return(s: MissionState, reason: str, out: Out) -> None:
+def _after_return(s: MissionState, out: Out) -> None:
+    """Landed at a base on fault detection's word: plan the rest from here with the battery's
+    real rate (it may recharge and go on), a bounded number of times."""
+    t = s.tel
+    s.returns += 1
+    if t is None or not t.at_base or s.returns > MAX_RETURNS:
+        _finish(s, "aborted", s.end_reason, out)
+        return
+    s.here = t.at_base
+    _request_replan(s, f"after returning to {t.at_base}: {s.end_reason}", s.rate_est or None, out)
+
+
+def _start_return(s: MissionState, reason: str, out: Out, from_here: bool = False) -> None:
     s.end_reason = reason
-    base, _ = _nearest_base(s)
+    s.chunks = []
+    base, _ = _nearest_base(s, from_here)
     t = s.tel
     if t is not None and t.mode == "landed" and t.at_base:
-        _finish(s, "aborted", reason, out)
+        if reason.startswith(("replanning failed", "replanning yields")) or s.returns >= MAX_RETURNS:
+            _finish(s, "aborted", reason, out)
+        else:
+            _after_return(s, out)
         return
     s.phase = "returning"
     s.return_base = base
@@ -541,7 +648,7 @@ def _finish(s: MissionState, status: str, reason: str, out: Out) -> None:
     summary = MissionSummary(
         status=status,  # type: ignore[arg-type]
         reason=reason,
-        goals_total=len(s.goals),
+        goals_total=len(s.goals) + len(s.dropped),
         goals_achieved=len([g for g in s.achieved if g in s.goals]),
         replans=s.replans,
         wall_plan_time_mean_s=sum(times) / len(times),

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.geo import resolve_map
 from harpia.services.mesh.cli import ArgParser
@@ -160,7 +159,8 @@ def write_reports(rows: list[dict[str, Any]], out_dir: str, cmd: str, seeds: int
     lines = [
         "# Table 3 of the paper, reproduced end to end",
         "",
-        f"Command: `{cmd}` ({seeds} seeds per scenario, {total} missions, {wall / 60:.1f} min wall on this 2-core machine).",
+        f"Command: `{cmd}` ({seeds} seeds per scenario, {total} missions, "
+        f"{wall / 60:.1f} min wall on this 2-core machine).",
         "Every mission runs the whole mesh as processes (vehicle simulator, paths, planning, fault, goals, mission,",
         "recorder) in simulated time. Path-planner columns are routes per mission; `paper_*` are the paper's figures.",
         "",
@@ -221,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
             mission = mission_for(sc, seed, regions[sc.map])
             r = fly(sc, seed, mission, args.runs_dir, args.timeout)
             print(
-                f"{sc.map:6} h{sc.health:3} g{sc.goals} s{seed}: {r['status']:9} {r['goals_achieved']}/{r['goals_total']} "
+                f"{sc.map:6} h{sc.health:3} g{sc.goals} s{seed}: {r['status']:9} "
+                f"{r['goals_achieved']}/{r['goals_total']} "
                 f"replans {r['replans']} battery {r['battery_final_pct']:5.1f} % wall {r['wall_time_s']:5.1f} s",
                 file=sys.stderr,
                 flush=True,

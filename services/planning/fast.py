@@ -265,12 +265,17 @@ class Domain:
             else:
                 self._add(s, (("go_to", r), ("task", str(k))), out)
             for b in self.i.bases:
-                pre: tuple[Op, ...] = () if (s.loc == b and s.landed) else (("go_to_base", b),)
-                r0 = self._run(s, pre)
-                if r0 is None:
-                    continue
-                for opts in self._stops(r0[0], self.tasks[k]):
-                    self._add(r0[0], (*opts, ("go_to", r), ("task", str(k))), out, pre, r0[1])
+                pres: list[tuple[Op, ...]] = [() if (s.loc == b and s.landed) else (("go_to_base", b),)]
+                if s.landed and s.loc in self.i.bases and s.loc != b and s.battery < 100.0:
+                    # Two base stops: charge here to reach a base nearer the goal (after a return
+                    # on a weak battery, the goal may be out of range from here even when full).
+                    pres.append((("recharge",), ("go_to_base", b)))
+                for pre in pres:
+                    r0 = self._run(s, pre)
+                    if r0 is None:
+                        continue
+                    for opts in self._stops(r0[0], self.tasks[k]):
+                        self._add(r0[0], (*opts, ("go_to", r), ("task", str(k))), out, pre, r0[1])
         return out
 
     def _add(self, s: S, ops: tuple[Op, ...], out: list[Succ], pre: tuple[Op, ...] = (), pre_s: float = 0.0) -> None:

@@ -50,11 +50,11 @@ def need_pct(inst: Instance, t: Task, bases: list[str] | None = None) -> tuple[f
         if d is None:
             continue
         leg = rate * (inst.climb_s + d / v)
-        reach = leg + max(inst.region_margin, back + inst.reserve)
+        reach = leg + max(inst.region_margin, back + max(inst.reserve, inst.base_margin))
         best_reach = min(best_reach, reach)
         # The model's conditions on a task: region_margin left after it, and the reserve at the
         # nearest base after flying there.
-        best = min(best, leg + rate * inst.task_s(t) + max(inst.region_margin, back + inst.reserve))
+        best = min(best, leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin)))
     return best, best_reach
 
 
@@ -67,7 +67,7 @@ def _from_start(inst: Instance, t: Task) -> bool:
     rate, v = inst.discharge, inst.speed
     leg = rate * ((inst.climb_s if inst.landed0 else 0.0) + d / v)
     back = rate * (home / v + inst.climb_s)
-    return bool(leg + rate * inst.task_s(t) + max(inst.region_margin, back + inst.reserve) <= inst.battery0)
+    return bool(leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin)) <= inst.battery0)
 
 
 def infeasible_reason(inst: Instance) -> str:
@@ -86,3 +86,17 @@ def infeasible_reason(inst: Instance) -> str:
         if need > 100.0:
             return f"{t.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
     return ""
+
+
+def infeasible_tasks(inst: Instance) -> list[Task]:
+    """Every goal that cannot be done on its own from any reachable base (in mission order), so
+    that a mission can go on without them when the battery turns out weaker than planned."""
+    bases = reachable_bases(inst)
+    out: list[Task] = []
+    for t in inst.tasks:
+        if _from_start(inst, t):
+            continue
+        need, reach = need_pct(inst, t, bases)
+        if reach > 100.0 or need > 100.0:
+            out.append(t)
+    return out

@@ -12,11 +12,12 @@ import time
 from collections.abc import Sequence
 
 from harpia.schemas.errors import InputError
+from harpia.schemas.goals import Goal
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
 from harpia.services.planning import fast, tamer
-from harpia.services.planning.feasibility import infeasible_reason
+from harpia.services.planning.feasibility import infeasible_reason, infeasible_tasks
 from harpia.services.planning.model import build
-from harpia.services.planning.problem import Instance, instance
+from harpia.services.planning.problem import Instance, Task, instance
 from harpia.services.planning.validate import (
     check,
     exact_schedule,
@@ -93,6 +94,13 @@ def _external(p: PlanningProblem, inst: Instance, engine: str, cap: float, t0: f
     return _plan(p, inst, seq, [a[3] for a in ext.actions], engine, EXTERNAL_TOLERANCE_S, t0)
 
 
+def task_goal(t: Task) -> Goal:
+    """A task of the reduced instance as the operator's goal it came from."""
+    if t.kind == "take_image":
+        return Goal(action="take_image", region=t.region)
+    return Goal(action="pulverize", region=t.region, agent=t.agent)
+
+
 def solve(problem: PlanningProblem, engine: str = "auto", time_cap_s: float = 30.0) -> Plan | PlanFailure:
     """A validated plan for the goals left, from problem.state to landed at mission.end."""
     t0 = time.perf_counter()
@@ -110,6 +118,7 @@ def solve(problem: PlanningProblem, engine: str = "auto", time_cap_s: float = 30
             kind="infeasible",
             reason=why,
             planner="feasibility",
+            goals=[task_goal(t) for t in infeasible_tasks(inst)],
             wall_plan_time_s=time.perf_counter() - t0,
         )
     if engine in ("tamer", "kairos"):

@@ -157,7 +157,9 @@ def instance(p: PlanningProblem) -> Instance:
         # leaves it lower anywhere in the air would be cut short, so the margin after every
         # airborne action is at least the abort level plus a band for the rate's uncertainty.
         region_margin=max(prof.region_margin_pct, prof.abort_pct + ABORT_BAND_PCT),
-        base_margin=prof.base_margin_pct,
+        # Arriving at a base with exactly the landing reserve leaves fault detection a coin toss
+        # (P = 0.5 that the reserve holds): plan arrivals a band above it.
+        base_margin=max(prof.base_margin_pct, prof.reserve_pct + ABORT_BAND_PCT),
         reserve=prof.reserve_pct,
         battery0=st.battery_pct,
         landed0=landed,

@@ -119,7 +119,8 @@ class Bridge:
                 silent_since = silent_since or time.monotonic()
                 silent = time.monotonic() - self.link.last_rx
                 if time.monotonic() - silent_since > self.give_up_s:
-                    return (False, f"link lost for {silent:.1f} s during {what}: the vehicle's own failsafe is in charge")
+                    return (False, f"link lost for {silent:.1f} s during {what}: "
+                                   "the vehicle's own failsafe is in charge")
             else:
                 silent_since = None
         return (True, "")

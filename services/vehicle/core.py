@@ -19,8 +19,8 @@ from harpia.schemas.geo import FarmMap
 from harpia.schemas.vehicle import CommandAck, CommandDone, Fault, FaultScenario
 from harpia.services.mesh.runner import StepFn
 from harpia.services.vehicle.commands import plan
-from harpia.services.vehicle.faults import schedule
 from harpia.services.vehicle.dynamics import Reference
+from harpia.services.vehicle.faults import schedule
 from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.sim import (
     LINK_ABORT,

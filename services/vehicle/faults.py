@@ -4,7 +4,7 @@ File format (TOML):
 
     name = "weak battery over the field"
     [[faults]]
-    kind = "health_drop"   # health_drop | capacity_loss | wind | gps_noise | telemetry_dropout | motor_out
+    kind = "health_drop"   # health_drop | capacity_loss | wind | gps_noise | telemetry_dropout | motor_out | link_loss
     t = 300.0              # simulated seconds
     health = 0.5
 

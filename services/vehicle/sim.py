@@ -365,7 +365,8 @@ class Sim:
         self.link_lost_at, self.link_failsafe, self.link_dropped = -1, "", 0
         self.event("link_restored", f"link restored after {lost_s:g} s ({self.link_report.dropped} messages lost)")
         if fs:
-            where = "" if self.airborne else f", landed {'at ' + self.at_base() if self.at_base() else 'away from any base'}"
+            base = self.at_base()
+            where = "" if self.airborne else f", landed {'at ' + base if base else 'away from any base'}"
             self.event("failsafe", f"link lost for {lost_s:g} s: failsafe {fs}{where}")
         if self.link_takeover:
             self.abort = f"{LINK_ABORT} for {lost_s:g} s: failsafe {fs}"

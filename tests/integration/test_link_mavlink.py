@@ -120,7 +120,7 @@ def test_sim_goes_silent_and_flies_home_on_its_own(tmp_path: Path) -> None:
             time.sleep(0.5)  # 50 s of simulated time: up at 20 m
             assert command(c, mav.MAV_CMD_DO_REPOSITION, 8.0, 0, 0, 0, lat, lon, 20.0) == mav.MAV_RESULT_ACCEPTED
             # silence from t = 400 s to 700 s of the vehicle's clock (3 s of wall time)
-            last_t, gap, texts = 0.0, 0.0, []
+            last_t, gap, texts = 0.0, 0.0, list[str]()
             deadline = time.monotonic() + 20
             while time.monotonic() < deadline and not any(t.startswith("failsafe") for t in texts):
                 m = c.recv_match(type=["GLOBAL_POSITION_INT", "STATUSTEXT"], blocking=True, timeout=0.5)

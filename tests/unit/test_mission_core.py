@@ -348,5 +348,27 @@ def test_return_decision_flies_to_the_nearest_base() -> None:
         ReturnToBase,
     )
     d.feed("vehicle/telemetry", _tel(300.0, 15.0, mode="landed", at_base=d.s.return_base))
-    summary = _only(d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=rtb.cmd_id, ok=True)), MissionSummary)
-    assert summary.status == "aborted" and "19 %" in summary.reason and summary.landed_at == d.s.return_base
+    # landed at the base: plan the rest from there, with the battery's real rate
+    prob = _only(d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=rtb.cmd_id, ok=True)), PlanningProblem)
+    assert prob.state.at == d.s.return_base and prob.reason.startswith("after returning")
+    failed = PlanFailure(problem_id=prob.problem_id, kind="no_plan", reason="no plan")
+    summary = _only(d.feed("planning/plan", failed), MissionSummary)
+    assert summary.status == "aborted" and "no plan" in summary.reason and summary.landed_at == d.s.return_base
+
+
+def test_goals_beyond_the_battery_are_dropped_and_the_rest_flown() -> None:
+    d = Driver()
+    goals = [Goal(action="take_image", region="region_1"), Goal(action="take_image", region="region_5")]
+    _start(d, goals)
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]), ("take_image", ["region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    out = d.feed("fault/decision", FaultDecision(query_id=q.query_id, plan_id="P1", next_index=0, decision="replan", reason="x", p_next=0.6, p_plan=0.1, battery_pct=100.0, discharge_pct_s_est=0.14))
+    prob = _only(out, PlanningProblem)
+    bad = PlanFailure(problem_id=prob.problem_id, kind="infeasible", reason="region_5: take_image needs 130 %", goals=[goals[1]])
+    prob2 = _only(d.feed("planning/plan", bad), PlanningProblem)
+    assert [g.region for g in prob2.mission.goals] == ["region_1"] and prob2.discharge_pct_s == pytest.approx(0.14)
+    home = _plan("P3", prob2.problem_id, ("go_to_base", ["base_1", "base_1"]))
+    home = msgspec.structs.replace(home, actions=[])
+    d.feed("vehicle/telemetry", _tel(10.0, 99.0, mode="landed", at_base="base_1"))
+    summary = _only(d.feed("planning/plan", home), MissionSummary)
+    assert summary.status == "aborted" and "region_5" in summary.reason and summary.goals_total == 2

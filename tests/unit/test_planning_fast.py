@@ -126,7 +126,7 @@ def test_region_beyond_range_even_from_the_nearest_base() -> None:
 def test_lower_health_means_a_longer_or_equal_plan() -> None:
     goals = [image("region_1"), image("region_2"), spray("region_3", "A")]
     spans = [
-        plan_of(line_problem(XS, goals, survey_m=1500.0, health=h, end="base_2")).makespan_s for h in (1.0, 0.7, 0.5)
+        plan_of(line_problem(XS, goals, survey_m=1200.0, health=h, end="base_2")).makespan_s for h in (1.0, 0.7, 0.5)
     ]
     assert spans[0] <= spans[1] <= spans[2]
     assert spans[2] > spans[0]  # at half health it must stop to recharge

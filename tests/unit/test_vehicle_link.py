@@ -154,7 +154,7 @@ def test_link_back_during_the_return_lets_it_finish() -> None:
 
 def test_no_route_lands_in_place(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(sim_mod, "nearest_base_route", lambda *a: "test: no route")
-    out, st, t0 = failsafe_run(250.0)
+    out, st, _ = failsafe_run(250.0)
     d = done(out, 4)
     assert d.reason == "link lost for 250 s: failsafe landing in place (no route to a base: test: no route)"
     assert not st.sim.airborne and st.sim.at_base() == ""

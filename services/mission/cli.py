@@ -53,6 +53,7 @@ def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
     ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
     ap.add_argument("--wind-dir", type=float, default=0.0, help="wind direction (deg, from north)")
     ap.add_argument("--wind-gust", type=float, default=0.0, help="gust strength (m/s)")
+    ap.add_argument("--link-timeout", type=float, default=10.0, help="vehicle's link-loss failsafe delay (sim s)")
     ap.add_argument("--out", default="runs", help="directory of the MCAP recording")
     ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the mission (s)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -96,7 +97,7 @@ def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
     """The mission's services (the recorder comes after: it records their command lines)."""
     from harpia.deploy.config import ServiceSpec
 
-    vehicle_args = ["--start", spec.start]
+    vehicle_args = ["--start", spec.start, "--link-timeout", str(args.link_timeout)]
     if args.faults:
         vehicle_args += ["--faults", args.faults]
     if args.wind_mean or args.wind_gust:

@@ -6,7 +6,6 @@ The manifest tests/bad_inputs/cases.toml lists each case: file (or `generate`), 
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -81,8 +80,6 @@ def test_manifest_covers_the_corpus() -> None:
 
 @pytest.mark.parametrize("c", CASES, ids=[case_id(c) for c in CASES])
 def test_loader_refuses_with_one_line(c: dict[str, Any], tmp_path: Path) -> None:
-    if c["kind"] == "config" and importlib.util.find_spec("harpia.deploy.config") is None:
-        pytest.skip("deploy/config.py not there yet")
     p = materialize(c, tmp_path)
     with pytest.raises(InputError) as ei:
         load(c, p)
@@ -121,9 +118,6 @@ def test_map_check_cli_refuses_every_map_case(tmp_path: Path) -> None:
 PLAN_SAMPLE = ["mission_unknown_region.json", "mission_non_utf8.json", "profile_inf.toml"]
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("harpia.services.planning.cli") is None, reason="harpia plan not there yet"
-)
 def test_plan_cli_refuses_mission_and_profile_cases(tmp_path: Path) -> None:
     by_file = {c.get("file"): c for c in CASES}
     jobs = []
@@ -136,7 +130,6 @@ def test_plan_cli_refuses_mission_and_profile_cases(tmp_path: Path) -> None:
         _assert_clean(r, c)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("harpia.deploy.launcher") is None, reason="harpia up not there yet")
 def test_up_cli_refuses_every_config_case(tmp_path: Path) -> None:
     cases = [(c, materialize(c, tmp_path)) for c in CASES if c["kind"] == "config"]
     for c, p in cases:
@@ -157,7 +150,6 @@ def _cli_args(c: dict[str, Any], p: Path, cmd: str) -> list[str]:
     return [cmd, "--map", "farm", "--mission", str(GOOD_MISSION), "--drone", str(p)]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("harpia.services.mission.cli") is None, reason="harpia run not there yet")
 def test_run_cli_refuses_every_mission_and_profile_case(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # The `harpia` entry point's main() in this process (a process per case costs too much CPU on
     # a shared 2-core machine); test_plan_cli_... above runs real processes on a sample.

@@ -36,7 +36,7 @@ from harpia.schemas.errors import HarpiaError
 from harpia.schemas.vehicle import Arm
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.testing import endpoint, free_port, router, service_process
-from harpia.services.mesh.zenoh_bus import ZenohBus, make_config, open_session
+from harpia.services.mesh.zenoh_bus import ZenohBus, close_session, make_config, open_session, undeclare
 
 # ---- the raw side ---------------------------------------------------------------------------
 # The QoS our Bus gives control topics (reliable, block); zenoh-python's defaults are best effort
@@ -69,9 +69,9 @@ def raw_echo(ep: str, seconds: float, loop: bool) -> int:
                 continue
             with contextlib.suppress(queue.Empty):
                 pub.put(inbox.get(timeout=0.1).payload.to_bytes())
-        token.undeclare()
-        sub.undeclare()
-        pub.undeclare()
+        undeclare(token)
+        undeclare(sub)
+        undeclare(pub)
     return 0
 
 
@@ -94,9 +94,9 @@ class RawClient:
             return None
 
     def close(self) -> None:
-        self.sub.undeclare()
-        self.pub.undeclare()
-        self.session.close()
+        undeclare(self.sub)
+        undeclare(self.pub)
+        close_session(self.session)
 
 
 # ---- measurements ------------------------------------------------------------------------------
@@ -295,8 +295,7 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         f"| ratio ours / raw (loop thread) | {o['p50'] / rl['p50']:.2f}x | {o['p99'] / rl['p99']:.2f}x "
         f"| {o['mean'] / rl['mean']:.2f}x | {rt['tput_rawloop'] / rt['tput_ours']:.2f}x slower |",
         "",
-        f"Median over the {rt['rounds']} rounds of (ours p50 / raw p50 in that round): "
-        f"**{rt['round_ratio']:.2f}x**.",
+        f"Median over the {rt['rounds']} rounds of (ours p50 / raw p50 in that round): **{rt['round_ratio']:.2f}x**.",
         "",
         f"Targets: ours <= 1.3x raw (p50 {'met' if ratio50 <= 1.3 else 'NOT met'}: {ratio50:.2f}x); "
         f"p50 round trip < 0.5 ms ({'met' if o['p50'] < 5e-4 else 'NOT met'}: {us(o['p50'])}). "

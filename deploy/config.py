@@ -36,6 +36,10 @@ class MeshConfig(_Section, frozen=True, kw_only=True):
     uav: Annotated[str, msgspec.Meta(pattern=_NAME)] = "uav1"
     # false: join a router someone else runs on `endpoint` instead of starting one.
     router: bool = True
+    # The secure profile: a directory written by `python -m harpia.deploy.secure.gen_configs`
+    # (router.json5, launcher.json5 and one <service>.json5 each: mutual TLS + access rules).
+    # "" = the plain loopback mesh.
+    zenoh_config_dir: str = ""
 
 
 class MissionOptions(_Section, frozen=True, kw_only=True):

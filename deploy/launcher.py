@@ -25,14 +25,17 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
 
 from harpia.deploy.config import LauncherConfig, ServiceSpec, load_config
-from harpia.schemas.errors import MeshError
+from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import topic
 from harpia.services.mesh.cli import ArgParser, guarded
 from harpia.services.mesh.zenoh_bus import ZenohBus
+
+# The values of LogMessage.level (schemas/mission.py).
+LogLevel = Literal["debug", "info", "warning", "error"]
 
 ROUTER = "router"
 # A token gone while its process still runs: wait this long for it to come back before killing.
@@ -93,6 +96,8 @@ class Launcher:
         if mission.drone:
             cmd += ["--drone", mission.drone]
         cmd += ["--health", repr(mission.health), "--seed", str(mission.seed), *spec.args]
+        if m.zenoh_config_dir:
+            cmd += ["--zenoh-config", self._secure_file(spec.name)]
         return cmd
 
     def _spawn(self, child: _Child, cmd: Sequence[str]) -> None:
@@ -124,7 +129,17 @@ class Launcher:
     def _spawn_router(self) -> None:
         spec = ServiceSpec(name=ROUTER, module="harpia.deploy.router", restart=True)
         self._router = _Child(spec)
-        self._spawn(self._router, [sys.executable, "-m", spec.module, "--listen", self.config.mesh.endpoint])
+        cmd = [sys.executable, "-m", spec.module, "--listen", self.config.mesh.endpoint]
+        if self.config.mesh.zenoh_config_dir:
+            cmd += ["--config", self._secure_file("router")]
+        self._spawn(self._router, cmd)
+
+    def _secure_file(self, identity: str) -> str:
+        """The secure profile's Zenoh config of one identity; a missing file is bad input."""
+        path = os.path.join(self.config.mesh.zenoh_config_dir, f"{identity}.json5")
+        if not os.path.isfile(path):
+            raise InputError(f"mesh.zenoh_config_dir: no {identity}.json5 in {self.config.mesh.zenoh_config_dir}")
+        return path
 
     # ---- start / stop ----------------------------------------------------------------------
     def start(self, timeout_s: float = 10.0) -> None:
@@ -144,7 +159,13 @@ class Launcher:
             # The services connect while the launcher does: their client sessions retry too.
             budget_ms = max(1, int((deadline - time.monotonic()) * 1000))
             mesh = self.config.mesh
-            self._bus = ZenohBus(uav=mesh.uav, endpoint=mesh.endpoint, connect_timeout_ms=budget_ms)
+            if mesh.zenoh_config_dir:
+                import zenoh
+
+                conf = zenoh.Config.from_file(self._secure_file("launcher"))
+                self._bus = ZenohBus(uav=mesh.uav, endpoint=mesh.endpoint, config=conf)
+            else:
+                self._bus = ZenohBus(uav=mesh.uav, endpoint=mesh.endpoint, connect_timeout_ms=budget_ms)
             if self._router is not None and self._router.popen is not None and self._router.popen.poll() is not None:
                 raise MeshError(f"router on {self.config.mesh.endpoint} exited at start (port in use?)")
             self._bus.watch_liveliness(self._on_token, f"{self.config.mesh.uav}/*")
@@ -245,7 +266,7 @@ class Launcher:
 
     def _watch(self) -> None:
         while not self._stopping.wait(POLL_S):
-            messages: list[tuple[str, str]] = []
+            messages: list[tuple[LogLevel, str]] = []
             with self._lock:
                 if self._stopping.is_set():
                     return
@@ -255,7 +276,7 @@ class Launcher:
             for level, text in messages:
                 self.say(level, text)
 
-    def _check(self, child: _Child, now: float) -> list[tuple[str, str]]:
+    def _check(self, child: _Child, now: float) -> list[tuple[LogLevel, str]]:
         name = child.spec.name
         if child.popen is None:
             if child.next_start is not None and now >= child.next_start:
@@ -317,7 +338,7 @@ class Launcher:
             return False
         return True
 
-    def say(self, level: str, text: str) -> None:
+    def say(self, level: LogLevel, text: str) -> None:
         """A launcher line: on stderr and, when the mesh is reachable, as a LogMessage."""
         print(f"harpia-launcher: {level}: {text}", file=sys.stderr, flush=True)
         bus = self._bus

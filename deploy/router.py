@@ -11,7 +11,7 @@ import signal
 import sys
 import threading
 
-from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT, make_config, open_session
+from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT, close_session, make_config, open_session
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"router listening on {', '.join(listen)}", file=sys.stderr, flush=True)
         stop.wait()
     finally:
-        session.close()
+        close_session(session)
     return 0
 
 

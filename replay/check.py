@@ -53,6 +53,7 @@ SERVICES: dict[str, ShellSpec] = {
             "vehicle/reply",
             "goals/accepted",
         ),
+        extra_args="extra_args",
     ),
 }
 # The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
@@ -136,7 +137,7 @@ def check_service(rec: Recording, name: str, argv: list[str], uav: str) -> tuple
     inputs = set(svc.inputs)
     for m in rec.messages:
         if m.uav == uav and m.topic in inputs:
-            svc.receive(bus, Envelope(m.key, m.payload))  # type: ignore[arg-type]
+            svc.receive(bus, Envelope(m.key, m.payload))
     recorded: dict[str, list[Recorded]] = {}
     for m in rec.messages:
         if m.uav == uav and m.topic and _src(m) == name:

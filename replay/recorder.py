@@ -304,7 +304,6 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-recorder") -> in
 
     def body() -> int:
 
-
         if not 0.0 < args.health <= 1.0:
             raise InputError(f"--health {args.health}: must be in (0, 1]")
         meta, geojson = build_metadata(args)

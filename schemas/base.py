@@ -2,8 +2,8 @@
 
 Every message is a frozen msgspec Struct with keyword-only fields. `t` is *simulated* mission
 time in seconds (the vehicle owns the clock; DESIGN.md §3); `seq` counts messages per publisher
-and topic; `src` names the publishing service. No field is Optional: absent values are empty strings or lists, so that payloads
-never hold JSON `null` (Foxglove's JSON Schema reader rejects it).
+and topic; `src` names the publishing service. No field is Optional: absent values are empty
+strings or lists, so that payloads never hold JSON `null` (Foxglove's JSON Schema reader rejects it).
 """
 
 from __future__ import annotations

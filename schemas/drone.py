@@ -37,9 +37,7 @@ class CameraProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
 
 class TankProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     loads: Annotated[int, msgspec.Meta(ge=1, le=100)] = 3
-    agents: Annotated[list[str], msgspec.Meta(min_length=1)] = msgspec.field(
-        default_factory=lambda: ["A", "B"]
-    )
+    agents: Annotated[list[str], msgspec.Meta(min_length=1)] = msgspec.field(default_factory=lambda: ["A", "B"])
     swath_m: Pos = 20.0
     spray_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 5.0
     refill_s: Pos = 60.0

@@ -60,10 +60,7 @@ class EnuFrame:
             de, dn = ex - e, ny - n
             lon = lon + de / m_lon
             lat = lat + dn / m_lat
-            if (
-                float(np.max(np.abs(de), initial=0.0)) < 1e-7
-                and float(np.max(np.abs(dn), initial=0.0)) < 1e-7
-            ):
+            if float(np.max(np.abs(de), initial=0.0)) < 1e-7 and float(np.max(np.abs(dn), initial=0.0)) < 1e-7:
                 break
         return lon, lat
 

@@ -84,7 +84,7 @@ def foxglove_schema(tp: Any, title: str = "") -> dict[str, Any]:
     """The Foxglove-ready JSON Schema of a Struct type or tagged union."""
     raw = msgspec.json.schema(tp)
     defs = raw.get("$defs", {})
-    out = _clean(raw, defs)
+    out: dict[str, Any] = _clean(raw, defs)  # the root is a Struct, so a dict
     if out.get("type") != "object":
         raise ValueError(f"root of {title or tp} is not an object")
     if title:

@@ -8,9 +8,7 @@ import msgspec
 from harpia.schemas.base import Message, Name, NonNeg
 from harpia.schemas.planning import PlanAction
 
-MissionState = Literal[
-    "waiting", "planning", "flying", "replanning", "returning", "completed", "aborted", "infeasible"
-]
+MissionState = Literal["waiting", "planning", "flying", "replanning", "returning", "completed", "aborted", "infeasible"]
 
 
 class ActionDispatch(Message, frozen=True, kw_only=True, tag="dispatch"):
@@ -52,6 +50,7 @@ class MissionSummary(Message, frozen=True, kw_only=True, tag="mission_summary"):
     replans: int
     wall_plan_time_mean_s: NonNeg = 0.0  # wall clock: excluded from replay comparison
     wall_plan_time_max_s: NonNeg = 0.0
+    wall_path_time_s: NonNeg = 0.0  # path planning's wall time over the mission's routes
     path_planners: list[PlannerCount] = []
     battery_min_pct: float
     battery_final_pct: float

@@ -21,9 +21,7 @@ def load_mission(path: str | os.PathLike[str], fmap: FarmMap, profile: DroneProf
     return parse_mission(parse_json(read_text_file(p, MAX_MISSION_BYTES, "mission file"), p), fmap, profile, p)
 
 
-def parse_mission(
-    doc: object, fmap: FarmMap, profile: DroneProfile, source: str = "<mission>"
-) -> MissionSpec:
+def parse_mission(doc: object, fmap: FarmMap, profile: DroneProfile, source: str = "<mission>") -> MissionSpec:
     _check_keys(doc, source)
     try:
         spec = msgspec.convert(doc, MissionSpec)
@@ -68,9 +66,7 @@ def check_goal(g: Goal, fmap: FarmMap, profile: DroneProfile, where: str) -> Goa
     if g.action == "pulverize":
         agent = g.agent or profile.tank.agents[0]
         if agent not in profile.tank.agents:
-            raise InputError(
-                f"{where}: unknown agent {agent!r} (drone carries {', '.join(profile.tank.agents)})"
-            )
+            raise InputError(f"{where}: unknown agent {agent!r} (drone carries {', '.join(profile.tank.agents)})")
         return Goal(action=g.action, region=g.region, agent=agent)
     if g.agent:
         raise InputError(f"{where}: take_image takes no agent")

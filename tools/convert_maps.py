@@ -28,7 +28,9 @@ def feature(kind: str, name: str, geometry: dict[str, object]) -> dict[str, obje
 
 
 def main(src: str) -> None:
-    for m in json.load(open(src)):
+    with open(src) as src_file:
+        maps = json.load(src_file)
+    for m in maps:
         feats = []
         lonlat = []
         for b in m["bases"]:
@@ -43,9 +45,7 @@ def main(src: str) -> None:
                 feats.append(feature(kind, a["name"], {"type": "Polygon", "coordinates": [ring]}))
                 lonlat.extend(ring)
         arr = np.array(lonlat)
-        frame = EnuFrame(
-            float((arr[:, 0].min() + arr[:, 0].max()) / 2), float((arr[:, 1].min() + arr[:, 1].max()) / 2)
-        )
+        frame = EnuFrame(float((arr[:, 0].min() + arr[:, 0].max()) / 2), float((arr[:, 1].min() + arr[:, 1].max()) / 2))
         x, y = frame.to_local_arrays(arr[:, 0], arr[:, 1])
         hull = shapely.convex_hull(shapely.MultiPoint([Point(a, b) for a, b in zip(x, y, strict=False)]))
         fence = hull.buffer(MARGIN_M, quad_segs=2)

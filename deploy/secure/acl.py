@@ -97,16 +97,27 @@ def _rule(rid: str, messages: tuple[str, ...], flows: list[str], keys: list[str]
 Commented = tuple[str, dict[str, Any]]
 
 
+def recorder_keys(uavs: list[str]) -> list[str]:
+    """The recorder's queryables: message counts (harpia run waits on them) and the history a
+    restarted service rebuilds its state from (services/mesh/recovery.py)."""
+    return [f"harpia/{u}/@recorder/**" for u in uavs]
+
+
 def access_control(uavs: list[str], peer_routers: bool = False) -> dict[str, list[Commented]]:
     """The router's rules, subjects and policies, each object with the comment that says why."""
+    rec = recorder_keys(uavs)
     rules: list[Commented] = [
+        (
+            "The recorder answers queries for its counts and its history (crash recovery): only it.",
+            _rule("recorder-history", ("declare_queryable", "reply"), ["ingress"], rec),
+        ),
         (
             "Any authenticated identity may subscribe, query and watch liveliness: reading is open.",
             _rule(
                 "read",
                 ("declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"),
                 ["ingress"],
-                ["harpia/**", f"{LIVE}/**", ADV],
+                ["harpia/**", f"{LIVE}/**", ADV, *rec],
             ),
         ),
         (
@@ -116,7 +127,7 @@ def access_control(uavs: list[str], peer_routers: bool = False) -> dict[str, lis
         ),
         (
             "The router delivers samples, declarations, replies and tokens to every authenticated client.",
-            _rule("deliver", ALL_MESSAGES, ["egress"], ["harpia/**", f"{LIVE}/**", ADV]),
+            _rule("deliver", ALL_MESSAGES, ["egress"], ["harpia/**", f"{LIVE}/**", ADV, *rec]),
         ),
     ]
     subjects: list[Commented] = []
@@ -142,6 +153,8 @@ def access_control(uavs: list[str], peer_routers: bool = False) -> dict[str, lis
             )
         )
         mine = ["read", "read-history", "deliver", f"publish-{ident.name}", f"cache-{ident.name}"]
+        if ident.name == "recorder":
+            mine.append("recorder-history")
         if ident.token:
             mine.append(f"live-{ident.name}")
             rules.append(

@@ -18,6 +18,7 @@ import statistics
 import sys
 import time
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from harpia.schemas.fault import FaultQuery
@@ -34,18 +35,35 @@ RATE = 0.042
 def bench_plan(n: int) -> list[PlanAction]:
     """n actions: legs of 6 % with a go_to_base + recharge every 8 actions, to the end base."""
     acts, b = [], 100.0
+    name: Literal["go_to_base", "go_to", "take_image"]
     for i in range(n):
         if i == n - 1 or i % 8 == 6:
             name = "go_to_base"
         elif i % 8 == 7:
-            acts.append(PlanAction(name="recharge_battery", args=["b"], start_s=0, duration_s=40,
-                                   battery_before_pct=b, battery_after_pct=100.0))
+            acts.append(
+                PlanAction(
+                    name="recharge_battery",
+                    args=["b"],
+                    start_s=0,
+                    duration_s=40,
+                    battery_before_pct=b,
+                    battery_after_pct=100.0,
+                )
+            )
             b = 100.0
             continue
         else:
             name = "go_to" if i % 2 == 0 else "take_image"
-        acts.append(PlanAction(name=name, args=[f"r{i}"], start_s=0, duration_s=6.0 / RATE,
-                               battery_before_pct=b, battery_after_pct=b - 6.0))
+        acts.append(
+            PlanAction(
+                name=name,
+                args=[f"r{i}"],
+                start_s=0,
+                duration_s=6.0 / RATE,
+                battery_before_pct=b,
+                battery_after_pct=b - 6.0,
+            )
+        )
         b -= 6.0
     return acts
 
@@ -61,8 +79,15 @@ def time_decisions(n: int, reps: int) -> dict[str, float]:
     qid = 0
     for r in range(reps):
         for i in range(n):
-            q = FaultQuery(query_id=qid, plan_id=f"p{r}", next_index=i, remaining=plan[i:], battery_pct=90.0,
-                           telemetry_seq=99, t=200.0)
+            q = FaultQuery(
+                query_id=qid,
+                plan_id=f"p{r}",
+                next_index=i,
+                remaining=plan[i:],
+                battery_pct=90.0,
+                telemetry_seq=99,
+                t=200.0,
+            )
             qid += 1
             t0 = time.perf_counter()
             st, _ = step(st, "fault/query", q, 200.0)
@@ -87,9 +112,12 @@ def time_decisions(n: int, reps: int) -> dict[str, float]:
         ours.append(time.perf_counter() - t0)
     times.sort()
     return {
-        "median_ms": 1e3 * statistics.median(times), "p99_ms": 1e3 * times[int(0.99 * (len(times) - 1))],
-        "first_ms": 1e3 * statistics.median(first), "query_full_ms": 1e3 * statistics.median(ours),
-        "pgmpy_query_ms": 1e3 * statistics.median(pg), "pgmpy_build_ms": 1e3 * build_pg,
+        "median_ms": 1e3 * statistics.median(times),
+        "p99_ms": 1e3 * times[int(0.99 * (len(times) - 1))],
+        "first_ms": 1e3 * statistics.median(first),
+        "query_full_ms": 1e3 * statistics.median(ours),
+        "pgmpy_query_ms": 1e3 * statistics.median(pg),
+        "pgmpy_build_ms": 1e3 * build_pg,
     }
 
 
@@ -123,7 +151,8 @@ def _summary(outs: list[sim.Outcome]) -> dict[str, float]:
     n = len(outs)
     safe = sum(1 for o in outs if o.final_pct >= 5.0 and o.min_pct > 0.0)
     return {
-        "n": n, "safe_pct": 100.0 * safe / n,
+        "n": n,
+        "safe_pct": 100.0 * safe / n,
         "completed_pct": 100.0 * sum(o.status == "completed" for o in outs) / n,
         "returned_pct": 100.0 * sum(o.status == "returned" for o in outs) / n,
         "depleted_pct": 100.0 * sum(o.min_pct <= 0.0 for o in outs) / n,
@@ -134,8 +163,11 @@ def _summary(outs: list[sim.Outcome]) -> dict[str, float]:
     }
 
 
-WINDS = {"calm": WindConfig(), "3 m/s, gusts 1": WindConfig(mean_mps=3.0, dir_deg=45.0, gust_mps=1.0),
-         "6 m/s, gusts 2": WindConfig(mean_mps=6.0, dir_deg=200.0, gust_mps=2.0)}
+WINDS = {
+    "calm": WindConfig(),
+    "3 m/s, gusts 1": WindConfig(mean_mps=3.0, dir_deg=45.0, gust_mps=1.0),
+    "6 m/s, gusts 2": WindConfig(mean_mps=6.0, dir_deg=200.0, gust_mps=2.0),
+}
 MAPS = (("campus", 6), ("farm", 4), ("campus_field", 6))
 
 
@@ -143,16 +175,20 @@ def vehicle_sweep(seeds: int) -> dict[str, dict[str, float]]:
     """The same rules against the vehicle simulator; unnecessary = replans in missions that the
     same vehicle (same seed) flies safely with no fault detection at all."""
     out: dict[str, dict[str, float]] = {}
-    acc: dict[str, dict[str, float]] = {r: {"n": 0, "safe": 0, "completed": 0, "returned": 0, "failsafe": 0,
-                                            "replans": 0, "unnecessary": 0} for r in (*RULES, "none")}
+    acc: dict[str, dict[str, float]] = {
+        r: {"n": 0, "safe": 0, "completed": 0, "returned": 0, "failsafe": 0, "replans": 0, "unnecessary": 0}
+        for r in (*RULES, "none")
+    }
     for map_name, goals in MAPS:
         for health in (1.0, 0.7, 0.5, 0.3):
             for wind in WINDS.values():
                 for seed in range(1, seeds + 1):
                     base = vehicle_loop.fly(map_name, health, seed, wind, goals, decide=vehicle_loop.blind)
                     deciders = {"bayes": None, "table2": sim.table2_rule()[0], "threshold": sim.threshold_rule()[0]}
-                    runs = {name: vehicle_loop.fly(map_name, health, seed, wind, goals, decide=d)
-                            for name, d in deciders.items()}
+                    runs = {
+                        name: vehicle_loop.fly(map_name, health, seed, wind, goals, decide=d)
+                        for name, d in deciders.items()
+                    }
                     runs["none"] = base
                     for name, r in runs.items():
                         a = acc[name]
@@ -165,15 +201,30 @@ def vehicle_sweep(seeds: int) -> dict[str, dict[str, float]]:
                         a["unnecessary"] += r.replans if base.safe and not base.abort_hit else 0
     for name, a in acc.items():
         n = a["n"]
-        out[name] = {"n": n, "safe_pct": 100 * a["safe"] / n, "completed_pct": 100 * a["completed"] / n,
-                     "returned_pct": 100 * a["returned"] / n, "failsafe_pct": 100 * a["failsafe"] / n,
-                     "replans": a["replans"] / n, "unnecessary": a["unnecessary"], "replans_total": a["replans"]}
+        out[name] = {
+            "n": n,
+            "safe_pct": 100 * a["safe"] / n,
+            "completed_pct": 100 * a["completed"] / n,
+            "returned_pct": 100 * a["returned"] / n,
+            "failsafe_pct": 100 * a["failsafe"] / n,
+            "replans": a["replans"] / n,
+            "unnecessary": a["unnecessary"],
+            "replans_total": a["replans"],
+        }
     return out
 
 
-def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, float]],
-           vehicle: dict[str, dict[str, float]], argv: Sequence[str], n_plans: int, goals: int, seeds: int,
-           wall_s: float, import_s: float) -> str:
+def report(
+    timing: dict[int, dict[str, float]],
+    quality: dict[str, dict[str, float]],
+    vehicle: dict[str, dict[str, float]],
+    argv: Sequence[str],
+    n_plans: int,
+    goals: int,
+    seeds: int,
+    wall_s: float,
+    import_s: float,
+) -> str:
     lines = [
         "# Fault detection benchmark",
         "",
@@ -206,9 +257,11 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
     ]
     for n, t in timing.items():
         ratio = t["pgmpy_query_ms"] / t["query_full_ms"]
-        lines.append(f"| {n} | {t['median_ms']:.2f} | {t['p99_ms']:.2f} | {t['first_ms']:.1f} "
-                     f"| {t['query_full_ms']:.2f} | {t['pgmpy_query_ms']:.1f} | {t['pgmpy_build_ms']:.0f} "
-                     f"| {ratio:.0f}x |")
+        lines.append(
+            f"| {n} | {t['median_ms']:.2f} | {t['p99_ms']:.2f} | {t['first_ms']:.1f} "
+            f"| {t['query_full_ms']:.2f} | {t['pgmpy_query_ms']:.1f} | {t['pgmpy_build_ms']:.0f} "
+            f"| {ratio:.0f}x |"
+        )
     lines += [
         "",
         "## Decision quality",
@@ -237,7 +290,8 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
                 f"| {name} | {h} | {q['n']:.0f} | {q['safe_pct']:.1f} % | {q['completed_pct']:.1f} % "
                 f"| {q['returned_pct']:.1f} % "
                 f"| {q['depleted_pct']:.1f} % | {q['replans']:.2f} | {q['unnecessary']:.0f} / {q['replans_total']:.0f} "
-                f"| {q['min_final']:.1f} |")
+                f"| {q['min_final']:.1f} |"
+            )
     lines += [
         "",
         "## Against the vehicle simulator",
@@ -248,7 +302,8 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
         "base and land, recharge), and its 1 Hz telemetry feeds the fault core. Plans: the greedy planner",
         "above on the real route and survey lengths. Maps: campus (6 goals), farm (4 goals near the base",
         "that suits them), campus_field (6 goals); health 1.0/0.7/0.5/0.3; winds: "
-        + ", ".join(WINDS) + f"; {seeds} seeds: {len(MAPS) * 4 * len(WINDS) * seeds} missions per rule.",
+        + ", ".join(WINDS)
+        + f"; {seeds} seeds: {len(MAPS) * 4 * len(WINDS) * seeds} missions per rule.",
         "Safe = every landing at the base with >= 5 % and no failsafe landing in the field. `none` flies",
         "every action regardless; a replan is counted unnecessary when `none` was safe on that mission",
         "and never airborne at <= 20 % when asked (so the original plan would have finished).",
@@ -257,9 +312,11 @@ def report(timing: dict[int, dict[str, float]], quality: dict[str, dict[str, flo
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, q in vehicle.items():
-        lines.append(f"| {name} | {q['n']:.0f} | {q['safe_pct']:.1f} % | {q['completed_pct']:.1f} % "
-                     f"| {q['returned_pct']:.1f} % | {q['failsafe_pct']:.1f} % | {q['replans']:.2f} "
-                     f"| {q['unnecessary']:.0f} / {q['replans_total']:.0f} |")
+        lines.append(
+            f"| {name} | {q['n']:.0f} | {q['safe_pct']:.1f} % | {q['completed_pct']:.1f} % "
+            f"| {q['returned_pct']:.1f} % | {q['failsafe_pct']:.1f} % | {q['replans']:.2f} "
+            f"| {q['unnecessary']:.0f} / {q['replans_total']:.0f} |"
+        )
     lines += [
         "",
         "Notes: at health 0.3 most of these missions have no plan at the real rate (a 1 km survey takes",
@@ -291,16 +348,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     import_s = time.perf_counter() - t0
     timing = {n: time_decisions(n, args.reps) for n in (5, 10, 20, 40)}
     for n, t in timing.items():
-        print(f"{n} actions: median {t['median_ms']:.2f} ms p99 {t['p99_ms']:.2f} ms "
-              f"pgmpy {t['pgmpy_query_ms']:.1f} ms", file=sys.stderr)
+        print(
+            f"{n} actions: median {t['median_ms']:.2f} ms p99 {t['p99_ms']:.2f} ms pgmpy {t['pgmpy_query_ms']:.1f} ms",
+            file=sys.stderr,
+        )
     quality = sweep(args.plans, args.goals)
     for name in RULES:
         print(f"{name}: {quality[name]}", file=sys.stderr)
     vehicle = vehicle_sweep(args.seeds)
     for name, v in vehicle.items():
         print(f"vehicle {name}: {v}", file=sys.stderr)
-    text = report(timing, quality, vehicle, list(argv if argv is not None else sys.argv[1:]), args.plans,
-                  args.goals, args.seeds, time.perf_counter() - t0, import_s)
+    text = report(
+        timing,
+        quality,
+        vehicle,
+        list(argv if argv is not None else sys.argv[1:]),
+        args.plans,
+        args.goals,
+        args.seeds,
+        time.perf_counter() - t0,
+        import_s,
+    )
     with open(args.out, "w", encoding="utf-8") as f:
         f.write(text)
     print(args.out)

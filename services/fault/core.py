@@ -105,8 +105,16 @@ def step(state: FaultState, topic_name: str, msg: Any, now: float) -> tuple[Faul
         pending = (*state.pending, msg)
         if len(pending) > state.params.max_pending:
             dropped, pending = pending[0], pending[1:]
-            out.append(("log", LogMessage(level="warning", service="fault", text=(
-                f"query {dropped.query_id} dropped: telemetry seq {dropped.telemetry_seq} never arrived"))))
+            out.append(
+                (
+                    "log",
+                    LogMessage(
+                        level="warning",
+                        service="fault",
+                        text=(f"query {dropped.query_id} dropped: telemetry seq {dropped.telemetry_seq} never arrived"),
+                    ),
+                )
+            )
         state, more = _release(replace(state, pending=pending), now)
         return state, out + more
     return state, []
@@ -142,8 +150,13 @@ def _estimate_at(state: FaultState, seq: int) -> RateEstimate:
 
 def _network(state: FaultState, q: FaultQuery) -> tuple[PlanNetwork, int]:
     net = state.net
-    if net is not None and net.plan_id == q.plan_id and net.planned_rate == q.planned_discharge_pct_s \
-            and net.params.reserve_pct == q.reserve_pct and net.params.abort_pct == q.abort_pct:
+    if (
+        net is not None
+        and net.plan_id == q.plan_id
+        and net.planned_rate == q.planned_discharge_pct_s
+        and net.params.reserve_pct == q.reserve_pct
+        and net.params.abort_pct == q.abort_pct
+    ):
         off = net.suffix(q.next_index, q.remaining)
         if off >= 0:
             return net, off
@@ -173,16 +186,29 @@ def decide(state: FaultState, q: FaultQuery, now: float) -> tuple[FaultState, Fa
 
     def out(kind: Kind, reason: str) -> tuple[FaultState, FaultDecision]:
         d = FaultDecision(
-            query_id=q.query_id, plan_id=q.plan_id, next_index=q.next_index, decision=kind, reason=reason,
-            p_next=_prob(ans.p_next), p_plan=_prob(ans.p_plan), battery_pct=q.battery_pct,
-            health_est=min(max(planned / sent, 0.0), 1.5), discharge_pct_s_est=sent, t=now,
+            query_id=q.query_id,
+            plan_id=q.plan_id,
+            next_index=q.next_index,
+            decision=kind,
+            reason=reason,
+            p_next=_prob(ans.p_next),
+            p_plan=_prob(ans.p_plan),
+            battery_pct=q.battery_pct,
+            health_est=min(max(planned / sent, 0.0), 1.5),
+            discharge_pct_s_est=sent,
+            t=now,
         )
         started = None
         if kind == "continue" and q.remaining:
             what, v = consumption(q.remaining[0], planned)
             started = Started(q.plan_id, q.next_index, q.battery_pct, v if what == "drain" else 0.0, planned)
-        st = replace(state, last_kind=kind, last_plan_id=q.plan_id, started=started,
-                     replan_rate=sent if kind == "replan" else state.replan_rate)
+        st = replace(
+            state,
+            last_kind=kind,
+            last_plan_id=q.plan_id,
+            started=started,
+            replan_rate=sent if kind == "replan" else state.replan_rate,
+        )
         return st, d
 
     if airborne and q.battery_pct <= q.abort_pct:
@@ -190,7 +216,9 @@ def decide(state: FaultState, q: FaultQuery, now: float) -> tuple[FaultState, Fa
         # can land with the reserve, flying it is the return (the planner's 15 % region margin
         # lets plans reach this band on their way home).
         if nxt == "go_to_base" and ans.p_reach >= p.safe_p:
-            return out("continue", f"battery {q.battery_pct:.1f}% <= abort {q.abort_pct:.0f}%: the next leg returns to base")
+            return out(
+                "continue", f"battery {q.battery_pct:.1f}% <= abort {q.abort_pct:.0f}%: the next leg returns to base"
+            )
         return out("return", f"battery {q.battery_pct:.1f}% <= abort {q.abort_pct:.0f}% while airborne")
     if not q.remaining:
         return out("continue", "no action left")
@@ -204,8 +232,11 @@ def decide(state: FaultState, q: FaultQuery, now: float) -> tuple[FaultState, Fa
     if safe_next and (ans.p_plan >= p.replan_p or not diverged):
         return out("continue", "plan holds" if ans.p_plan >= p.replan_p else f"{why}; a replan would not change it")
     if not safe_next:
-        why = (f"next action cannot end at a base with {q.reserve_pct:.0f}% (P={ans.p_reach:.2f})" if t2_ok
-               else f"Table 2: battery {q.battery_pct:.1f}% gives P={table2(q.battery_pct):.2f} < 0.5") + f"; {why}"
+        why = (
+            f"next action cannot end at a base with {q.reserve_pct:.0f}% (P={ans.p_reach:.2f})"
+            if t2_ok
+            else f"Table 2: battery {q.battery_pct:.1f}% gives P={table2(q.battery_pct):.2f} < 0.5"
+        ) + f"; {why}"
     just_replanned = state.last_kind == "replan" and state.last_plan_id != q.plan_id
     # A replan asked with this very estimate that still gives an unsafe plan will not improve.
     repeat = just_replanned and not (rate > state.replan_rate * (1.0 + p.rate_tol) or behind)

@@ -147,8 +147,9 @@ def observe_action(est: ActionEstimate, used_pct: float, planned_s: float, param
         return est
     eff = used_pct / planned_s
     var = max(params.obs_rel_sd * eff, 1e-6) ** 2
-    return ActionEstimate(weight=params.forget * est.weight + 1.0 / var,
-                          weighted=params.forget * est.weighted + eff / var, n=est.n + 1)
+    return ActionEstimate(
+        weight=params.forget * est.weight + 1.0 / var, weighted=params.forget * est.weighted + eff / var, n=est.n + 1
+    )
 
 
 def effective_rate(

@@ -134,8 +134,9 @@ def consumption(a: PlanAction, planned_rate: float) -> tuple[str, float]:
 class PlanNetwork:
     """The network of one plan, from a first action index on; queries take a suffix of it."""
 
-    def __init__(self, plan_id: str, first_index: int, actions: Sequence[PlanAction], planned_rate: float,
-                 params: NetParams) -> None:
+    def __init__(
+        self, plan_id: str, first_index: int, actions: Sequence[PlanAction], planned_rate: float, params: NetParams
+    ) -> None:
         if planned_rate <= 0.0:
             raise InputError(f"planned_discharge_pct_s {planned_rate}: must be > 0")
         self.plan_id = plan_id
@@ -182,8 +183,7 @@ class PlanNetwork:
                 return -1
         return off
 
-    def query(self, offset: int, battery_pct: float, ratio_p: F64, nearest_base_pct: float,
-              t2_applies: bool) -> Answer:
+    def query(self, offset: int, battery_pct: float, ratio_p: F64, nearest_base_pct: float, t2_applies: bool) -> Answer:
         """Exact inference on the chain from action `offset` on (forward elimination of B and R)."""
         p = ratio_p[:, None] * soft_battery(battery_pct)[None, :]  # joint P(R, B, all checks so far ok)
         p_reach = -1.0
@@ -203,8 +203,9 @@ class PlanNetwork:
         # p_home: battery - R * nearest >= reserve (continuous, interpolated like the checks).
         left = battery_pct - RATIOS * nearest_base_pct
         p_home = float((ratio_p * np.clip((left - self.params.reserve_pct) / STEP + 0.5, 0.0, 1.0)).sum())
-        return Answer(p_plan=min(p_plan, 1.0), p_reach=min(p_reach, 1.0), p_next=min(t2 * p_reach, 1.0),
-                      p_home=min(p_home, 1.0))
+        return Answer(
+            p_plan=min(p_plan, 1.0), p_reach=min(p_reach, 1.0), p_next=min(t2 * p_reach, 1.0), p_home=min(p_home, 1.0)
+        )
 
     # --- the same network in pgmpy ------------------------------------------------------------
 
@@ -246,8 +247,9 @@ class PlanNetwork:
         if first_check:
             t2 = np.array([p for _, p in BANDS])
             ok = np.concatenate([np.zeros(len(BANDS)), t2])  # (K, Y) with Y fastest
-            cpds.append(TabularCPD("C", 2, np.vstack([1 - ok, ok]), evidence=[first_check, "Y"],
-                                   evidence_card=[2, len(BANDS)]))
+            cpds.append(
+                TabularCPD("C", 2, np.vstack([1 - ok, ok]), evidence=[first_check, "Y"], evidence_card=[2, len(BANDS)])
+            )
             edges += [(first_check, "C"), ("Y", "C")]
         model = pg["DiscreteBayesianNetwork"](edges)
         model.add_nodes_from(["R", "B0", "Y"])
@@ -265,8 +267,10 @@ class PlanNetwork:
         if not last:
             return 1.0, 1.0, 1.0
         infer = pg["VariableElimination"](model)
-        virtual = [TabularCPD("R", NR, ratio_p.reshape(NR, 1)),
-                   TabularCPD("B0", NB, soft_battery(battery_pct).reshape(NB, 1))]
+        virtual = [
+            TabularCPD("R", NR, ratio_p.reshape(NR, 1)),
+            TabularCPD("B0", NB, soft_battery(battery_pct).reshape(NB, 1)),
+        ]
         ev = {"Y": band(battery_pct)}
         out = []
         for var in (last, first, "C"):
@@ -288,6 +292,9 @@ def load_pgmpy() -> dict[str, Any]:
             from pgmpy.factors.discrete import TabularCPD
             from pgmpy.inference import VariableElimination
             from pgmpy.models import DiscreteBayesianNetwork
-        _PG.update(TabularCPD=TabularCPD, VariableElimination=VariableElimination,
-                   DiscreteBayesianNetwork=DiscreteBayesianNetwork)
+        _PG.update(
+            TabularCPD=TabularCPD,
+            VariableElimination=VariableElimination,
+            DiscreteBayesianNetwork=DiscreteBayesianNetwork,
+        )
     return _PG

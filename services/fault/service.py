@@ -30,8 +30,10 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
         st, out = core_step(st, topic_name, msg, now)
         if any(name == "fault/decision" for name, _ in out):
             wall = (time.perf_counter() - t0) / sum(1 for name, _ in out if name == "fault/decision")
-            out = [(n, msgspec.structs.replace(m, wall_decision_time_s=wall) if n == "fault/decision" else m)
-                   for n, m in out]
+            out = [
+                (n, msgspec.structs.replace(m, wall_decision_time_s=wall) if n == "fault/decision" else m)
+                for n, m in out
+            ]
         return st, out
 
     return timed, state

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from harpia.schemas.fault import FaultDecision, FaultQuery
@@ -19,6 +19,9 @@ from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
 from harpia.services.fault.core import FaultParams, FaultState, make_core
 from harpia.services.fault.table2 import table2
+
+Decision = Literal["continue", "replan", "return"]  # FaultDecision.decision
+_Act = Literal["go_to", "go_to_base", "take_image", "recharge_battery"]  # the PlanActions the greedy plan uses
 
 NOMINAL = 0.042  # %/s at health 1.0
 SPEED = 3.5  # m/s
@@ -66,12 +69,21 @@ class Truth:
 
 
 def make_truth(rng: np.random.Generator, health: float, wind: float) -> Truth:
-    return Truth(health=health, wind=wind, gusts=rng.normal(0.0, 0.1 + wind, size=4096),
-                 overrun=float(rng.uniform(0.0, 0.2)))
+    return Truth(
+        health=health, wind=wind, gusts=rng.normal(0.0, 0.1 + wind, size=4096), overrun=float(rng.uniform(0.0, 0.2))
+    )
 
 
-def plan(world: Places, pos: int, battery: float, goals: list[int], rate: float, start_s: float = 0.0,
-         region_margin: float = 25.0, base_margin: float = 5.0) -> list[PlanAction] | None:
+def plan(
+    world: Places,
+    pos: int,
+    battery: float,
+    goals: list[int],
+    rate: float,
+    start_s: float = 0.0,
+    region_margin: float = 25.0,
+    base_margin: float = 5.0,
+) -> list[PlanAction] | None:
     """Greedy plan in goal order: recharge at the base whenever the next goal would break a margin.
 
     Like the planning model: an action's cost is rate x its flight time, a take-off from the base
@@ -80,12 +92,13 @@ def plan(world: Places, pos: int, battery: float, goals: list[int], rate: float,
     acts: list[PlanAction] = []
     b, here, t = battery, pos, start_s
 
-    def add(name: str, args: list[str], secs: float, after: float | None = None) -> None:
+    def add(name: _Act, args: list[str], secs: float, after: float | None = None) -> None:
         nonlocal b, t
         dur = secs if name != "recharge_battery" else (100.0 - b) / 2.142
         nb = after if after is not None else b - secs * rate
-        acts.append(PlanAction(name=name, args=args, start_s=t, duration_s=dur, battery_before_pct=b,
-                               battery_after_pct=nb))
+        acts.append(
+            PlanAction(name=name, args=args, start_s=t, duration_s=dur, battery_before_pct=b, battery_after_pct=nb)
+        )
         b, t = nb, t + dur
 
     def go_s(a: int, g: int) -> float:
@@ -127,8 +140,9 @@ def destination(a: PlanAction, pos: int) -> int:
 Rule = Callable[[FaultQuery, list[Telemetry]], FaultDecision]
 
 
-def bn_rule(params: FaultParams | None = None) -> tuple[Callable[[FaultQuery], FaultDecision],
-                                                        Callable[[Telemetry], None]]:
+def bn_rule(
+    params: FaultParams | None = None,
+) -> tuple[Callable[[FaultQuery], FaultDecision], Callable[[Telemetry], None]]:
     """The fault core behind the two callbacks the simulation uses."""
     step, st0 = make_core(params)
     box: list[FaultState] = [st0]
@@ -151,7 +165,9 @@ def table2_rule() -> tuple[Callable[[FaultQuery], FaultDecision], Callable[[Tele
     """The original: Table 2 on the battery now (continue when >= 0.5), abort rule; never replans."""
 
     def on_query(q: FaultQuery) -> FaultDecision:
-        kind = "return" if q.battery_pct <= q.abort_pct and q.remaining[0].name != "recharge_battery" else "continue"
+        kind: Decision = (
+            "return" if q.battery_pct <= q.abort_pct and q.remaining[0].name != "recharge_battery" else "continue"
+        )
         if kind == "continue" and q.remaining[0].name != "recharge_battery" and table2(q.battery_pct) < 0.5:
             kind = "return"
         return _dec(q, kind)
@@ -173,9 +189,17 @@ def threshold_rule(dev_pct: float = 5.0) -> tuple[Callable[[FaultQuery], FaultDe
     return on_query, lambda m: None
 
 
-def _dec(q: FaultQuery, kind: str) -> FaultDecision:
-    return FaultDecision(query_id=q.query_id, plan_id=q.plan_id, next_index=q.next_index, decision=kind,
-                         reason="", p_next=0.0, p_plan=0.0, battery_pct=q.battery_pct)
+def _dec(q: FaultQuery, kind: Decision) -> FaultDecision:
+    return FaultDecision(
+        query_id=q.query_id,
+        plan_id=q.plan_id,
+        next_index=q.next_index,
+        decision=kind,
+        reason="",
+        p_next=0.0,
+        p_plan=0.0,
+        battery_pct=q.battery_pct,
+    )
 
 
 @dataclass
@@ -192,8 +216,15 @@ class Outcome:
 class Flight:
     """The drone's true battery and position, the telemetry it sends, and simulated time."""
 
-    def __init__(self, world: World, truth: Truth, tel_dt: float, reading_sd: float, seed: int,
-                 on_tel: Callable[[Telemetry], None]) -> None:
+    def __init__(
+        self,
+        world: World,
+        truth: Truth,
+        tel_dt: float,
+        reading_sd: float,
+        seed: int,
+        on_tel: Callable[[Telemetry], None],
+    ) -> None:
         self.world, self.truth, self.tel_dt = world, truth, tel_dt
         self.rng = np.random.default_rng(seed)
         self.reading_sd = reading_sd
@@ -204,8 +235,17 @@ class Flight:
 
     def telemetry(self) -> None:
         reading = float(np.clip(self.soc + self.rng.normal(0.0, self.reading_sd), 0.0, 100.0))
-        self.on_tel(Telemetry(lon=0.0, lat=0.0, alt_m=30.0 if self.airborne else 0.0, battery_pct=round(reading, 2),
-                              mode="mission" if self.airborne else "landed", t=self.t, seq=self.seq))
+        self.on_tel(
+            Telemetry(
+                lon=0.0,
+                lat=0.0,
+                alt_m=30.0 if self.airborne else 0.0,
+                battery_pct=round(reading, 2),
+                mode="mission" if self.airborne else "landed",
+                t=self.t,
+                seq=self.seq,
+            )
+        )
         self.seq += 1
 
     def fly(self, secs: float, dest: int) -> None:
@@ -228,8 +268,9 @@ class Flight:
         self.telemetry()
 
 
-def counterfactual_safe(truth: Truth, t0: float, soc: float, actions: list[PlanAction],
-                        reserve: float = 5.0, abort: float = 20.0) -> bool:
+def counterfactual_safe(
+    truth: Truth, t0: float, soc: float, actions: list[PlanAction], reserve: float = 5.0, abort: float = 20.0
+) -> bool:
     """Would this plan, flown as it is, have finished safely: every base reached with the reserve,
     and never airborne at <= `abort` before an action (the hard rule would end it with a return)?"""
     t = t0
@@ -250,9 +291,16 @@ def counterfactual_safe(truth: Truth, t0: float, soc: float, actions: list[PlanA
     return soc >= reserve
 
 
-def fly_mission(world: World, truth: Truth, rule: tuple[Callable[[FaultQuery], FaultDecision],
-                Callable[[Telemetry], None]], seed: int = 0, tel_dt: float = 2.0, reading_sd: float = 0.1,
-                replan_with_estimate: bool = True, max_replans: int = 30) -> Outcome:
+def fly_mission(
+    world: World,
+    truth: Truth,
+    rule: tuple[Callable[[FaultQuery], FaultDecision], Callable[[Telemetry], None]],
+    seed: int = 0,
+    tel_dt: float = 2.0,
+    reading_sd: float = 0.1,
+    replan_with_estimate: bool = True,
+    max_replans: int = 30,
+) -> Outcome:
     on_query, on_tel = rule
     fl = Flight(world, truth, tel_dt, reading_sd, seed, on_tel)
     fl.telemetry()
@@ -267,9 +315,17 @@ def fly_mission(world: World, truth: Truth, rule: tuple[Callable[[FaultQuery], F
     while i < len(acts):
         a = acts[i]
         here_to_base = (world.dist(fl.pos, -1) / SPEED + CLIMB_S) * rate if fl.pos >= 0 else 0.0
-        q = FaultQuery(query_id=qid, plan_id=f"p{plan_no}", next_index=i, remaining=acts[i:],
-                       battery_pct=float(np.clip(fl.soc, 0.0, 100.0)), telemetry_seq=fl.seq - 1,
-                       planned_discharge_pct_s=rate, nearest_base_battery_pct=here_to_base, t=fl.t)
+        q = FaultQuery(
+            query_id=qid,
+            plan_id=f"p{plan_no}",
+            next_index=i,
+            remaining=acts[i:],
+            battery_pct=float(np.clip(fl.soc, 0.0, 100.0)),
+            telemetry_seq=fl.seq - 1,
+            planned_discharge_pct_s=rate,
+            nearest_base_battery_pct=here_to_base,
+            t=fl.t,
+        )
         qid += 1
         d = on_query(q)
         decisions.append(d)
@@ -291,8 +347,9 @@ def fly_mission(world: World, truth: Truth, rule: tuple[Callable[[FaultQuery], F
                 fl.fly(world.dist(fl.pos, -1) / SPEED + CLIMB_S, -1)
             fl.airborne = False
             fl.telemetry()
-            return Outcome("returned" if fl.soc > 0 else "depleted", fl.soc, fl.min_soc, done, replans,
-                           unnecessary, decisions)
+            return Outcome(
+                "returned" if fl.soc > 0 else "depleted", fl.soc, fl.min_soc, done, replans, unnecessary, decisions
+            )
         if a.name == "recharge_battery":
             fl.land_recharge()
         else:

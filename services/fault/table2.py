@@ -11,7 +11,12 @@ from harpia.schemas.errors import InputError
 
 # (lower bound inclusive, probability); the band runs to the next lower bound.
 BANDS: tuple[tuple[float, float], ...] = (
-    (0.0, 0.0), (5.0, 0.20), (15.0, 0.50), (30.0, 0.75), (60.0, 0.85), (80.0, 0.95),
+    (0.0, 0.0),
+    (5.0, 0.20),
+    (15.0, 0.50),
+    (30.0, 0.75),
+    (60.0, 0.85),
+    (80.0, 0.95),
 )
 LABELS: tuple[str, ...] = ("0-5", "5-15", "15-30", "30-60", "60-80", "80-100")
 

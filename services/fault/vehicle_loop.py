@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import msgspec
 import numpy as np
@@ -22,8 +22,8 @@ from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.geo import FarmMap, resolve_map
 from harpia.schemas.planning import PlanAction
-from harpia.schemas.telemetry import Telemetry
-from harpia.schemas.vehicle import Arm, FlyRoute, Recharge, ReturnToBase, Takeoff
+from harpia.schemas.telemetry import Telemetry, VehicleStatus
+from harpia.schemas.vehicle import Arm, CommandAck, FlyRoute, Recharge, ReturnToBase, Takeoff, VehicleReply
 from harpia.services.fault import sim
 from harpia.services.fault.core import FaultParams, make_core
 from harpia.services.fault.estimator import EstimatorParams
@@ -110,8 +110,16 @@ Decide = Callable[[FaultQuery], FaultDecision]
 
 def blind(q: FaultQuery) -> FaultDecision:
     """No fault detection at all: every action goes (the counterfactual of a replan)."""
-    return FaultDecision(query_id=q.query_id, plan_id=q.plan_id, next_index=q.next_index, decision="continue",
-                         reason="", p_next=1.0, p_plan=1.0, battery_pct=q.battery_pct)
+    return FaultDecision(
+        query_id=q.query_id,
+        plan_id=q.plan_id,
+        next_index=q.next_index,
+        decision="continue",
+        reason="",
+        p_next=1.0,
+        p_plan=1.0,
+        battery_pct=q.battery_pct,
+    )
 
 
 class Loop:
@@ -119,8 +127,9 @@ class Loop:
         self.places = places
         self.fmap = places.fmap
         self.vstep, self.vst = vehicle.make_core(self.fmap, DEFAULT_PROFILE, health, seed, places.base, wind=wind)
-        self.fstep, self.fst = make_core(FaultParams(estimator=EstimatorParams(
-            nominal_rate=DEFAULT_PROFILE.battery.discharge_pct_s)))
+        self.fstep, self.fst = make_core(
+            FaultParams(estimator=EstimatorParams(nominal_rate=DEFAULT_PROFILE.battery.discharge_pct_s))
+        )
         self.seq, self.cmd_id = 0, 0
         self.tel: Telemetry | None = None
         self.min_pct = 100.0
@@ -132,21 +141,23 @@ class Loop:
         self.vst, out = self.vstep(self.vst, "vehicle/command", cmd, 0.0)
         ok, why = False, "no reply"
         for topic, m in out:
+            # The vehicle core's outputs are typed as bare Structs; the topic fixes what they are.
             if topic == "vehicle/telemetry":
-                m = msgspec.structs.replace(m, seq=self.seq)
+                tm = msgspec.structs.replace(cast(VehicleStatus, m), seq=self.seq)
                 self.seq += 1
-                self.fst, _ = self.fstep(self.fst, topic, m, m.t)
-                if isinstance(m, Telemetry):
-                    self.tel = m
-                    self.min_pct = min(self.min_pct, m.battery_pct)
-                elif getattr(m, "kind", "") == "failsafe":
+                self.fst, _ = self.fstep(self.fst, topic, tm, tm.t)
+                if isinstance(tm, Telemetry):
+                    self.tel = tm
+                    self.min_pct = min(self.min_pct, tm.battery_pct)
+                elif getattr(tm, "kind", "") == "failsafe":
                     self.failsafe = True
             elif topic == "vehicle/reply":
-                if getattr(m, "type", "") == "ack" or hasattr(m, "accepted"):
-                    if not m.accepted:
-                        return False, m.reason
+                reply = cast(VehicleReply, m)
+                if isinstance(reply, CommandAck):
+                    if not reply.accepted:
+                        return False, reply.reason
                 else:
-                    ok, why = m.ok, m.reason
+                    ok, why = reply.ok, reply.reason
         return ok, why
 
     def geo(self, pts: list[XY]) -> list[GeoPoint]:
@@ -169,19 +180,24 @@ class Loop:
             return ok, why, pos
         if a.name == "go_to":
             dest = int(a.args[1][1:])
-            ok, why = self.command(FlyRoute(cmd_id=0, waypoints=self.geo(self.places.route(pos, dest)[1:]),
-                                            speed_mps=speed))
+            ok, why = self.command(
+                FlyRoute(cmd_id=0, waypoints=self.geo(self.places.route(pos, dest)[1:]), speed_mps=speed)
+            )
             return ok, why, dest
         if a.name == "take_image":
-            ok, why = self.command(FlyRoute(cmd_id=0, waypoints=self.geo(self.places.survey(pos)[1:]),
-                                            speed_mps=speed, task="survey"))
+            ok, why = self.command(
+                FlyRoute(cmd_id=0, waypoints=self.geo(self.places.survey(pos)[1:]), speed_mps=speed, task="survey")
+            )
             return ok, why, pos
         return (*self.home(pos), -1)
 
     def home(self, pos: int) -> tuple[bool, str]:
         pts = self.places.route(pos, -1)[1:] if pos >= 0 else []
-        return self.command(ReturnToBase(cmd_id=0, base=self.places.base, waypoints=self.geo(pts),
-                                         speed_mps=DEFAULT_PROFILE.cruise_speed_mps))
+        return self.command(
+            ReturnToBase(
+                cmd_id=0, base=self.places.base, waypoints=self.geo(pts), speed_mps=DEFAULT_PROFILE.cruise_speed_mps
+            )
+        )
 
     def query(self, q: FaultQuery) -> FaultDecision:
         self.fst, out = self.fstep(self.fst, "fault/query", q, q.t)
@@ -206,8 +222,9 @@ def choose(fmap: FarmMap, n_goals: int, max_survey_m: float = 1500.0) -> MapPlac
     return MapPlaces(fmap, best[1], best[2])
 
 
-def fly(map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int = 4,
-        decide: Decide | None = None) -> Run:
+def fly(
+    map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int = 4, decide: Decide | None = None
+) -> Run:
     """One mission over `n_goals` regions near one base (see `choose`), from and back to it;
     `decide` answers the queries (default: the fault core, fed with the vehicle's telemetry)."""
     places = choose(resolve_map(map_name), n_goals)
@@ -234,9 +251,17 @@ def fly(map_name: str, health: float, seed: int, wind: WindConfig, n_goals: int 
     while i < len(acts):
         assert lp.tel is not None
         near = 0.0 if pos < 0 else (places.dist(pos, -1) / sim.SPEED + sim.CLIMB_S) * rate
-        q = FaultQuery(query_id=qid, plan_id=f"p{plan_no}", next_index=i, remaining=acts[i:],
-                       battery_pct=lp.tel.battery_pct, telemetry_seq=lp.seq - 1, planned_discharge_pct_s=rate,
-                       nearest_base_battery_pct=near, t=lp.tel.t)
+        q = FaultQuery(
+            query_id=qid,
+            plan_id=f"p{plan_no}",
+            next_index=i,
+            remaining=acts[i:],
+            battery_pct=lp.tel.battery_pct,
+            telemetry_seq=lp.seq - 1,
+            planned_discharge_pct_s=rate,
+            nearest_base_battery_pct=near,
+            t=lp.tel.t,
+        )
         qid += 1
         abort_hit = abort_hit or (lp.tel.mode != "landed" and lp.tel.battery_pct <= q.abort_pct)
         d = ask(q)

@@ -38,9 +38,7 @@ def make_config(
         # Retry until the router answers or the deadline passes (default 0 fails at once).
         conf.insert_json5("connect/timeout_ms", json.dumps(connect_timeout_ms))
         conf.insert_json5("connect/exit_on_failure", "true")
-        conf.insert_json5(
-            "connect/retry", '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}'
-        )
+        conf.insert_json5("connect/retry", '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}')
     if listen is not None:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     # A frozen process shows as gone after 1 s instead of the default 10 s lease.
@@ -55,6 +53,16 @@ def open_session(conf: zenoh.Config, what: str) -> zenoh.Session:
         return zenoh.open(conf)
     except zenoh.ZError as e:
         raise MeshError(f"{what}: cannot open Zenoh session: {e}") from None
+
+
+# zenoh's stubs declare undeclare() and Session.close() without annotations, so mypy --strict
+# rejects every call; these typed wrappers keep the one ignore each in a single place.
+def undeclare(entity: zenoh.Publisher | zenoh.Subscriber[Any] | zenoh.LivelinessToken) -> None:
+    entity.undeclare()  # type: ignore[no-untyped-call]
+
+
+def close_session(session: zenoh.Session) -> None:
+    session.close()  # type: ignore[no-untyped-call]
 
 
 class ZenohBus:
@@ -85,11 +93,7 @@ class ZenohBus:
     def _publisher(self, key: str, t: reg.Topic | None) -> zenoh.Publisher:
         p = self._pubs.get(key)
         if p is None:
-            cc = (
-                zenoh.CongestionControl.BLOCK
-                if t is None or t.congestion == "block"
-                else zenoh.CongestionControl.DROP
-            )
+            cc = zenoh.CongestionControl.BLOCK if t is None or t.congestion == "block" else zenoh.CongestionControl.DROP
             rel = zenoh.Reliability.RELIABLE if t is None or t.reliable else zenoh.Reliability.BEST_EFFORT
             p = self._pubs[key] = self.session.declare_publisher(key, congestion_control=cc, reliability=rel)
         return p
@@ -188,12 +192,12 @@ class ZenohBus:
             return
         self._closed = True
         for tok in self._tokens:
-            tok.undeclare()
+            undeclare(tok)
         for s in self._subs:
-            s.undeclare()
+            undeclare(s)
         for p in self._pubs.values():
-            p.undeclare()
-        self.session.close()
+            undeclare(p)
+        close_session(self.session)
 
     def __enter__(self) -> ZenohBus:
         return self

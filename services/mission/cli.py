@@ -53,7 +53,20 @@ def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
     ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
     ap.add_argument("--wind-dir", type=float, default=0.0, help="wind direction (deg, from north)")
     ap.add_argument("--wind-gust", type=float, default=0.0, help="gust strength (m/s)")
+    ap.add_argument(
+        "--path-planner",
+        choices=["auto", "visgraph", "rrt", "hga", "pfp"],
+        default="auto",
+        help="planner for every route (auto: the KNN selector)",
+    )
     ap.add_argument("--link-timeout", type=float, default=10.0, help="vehicle's link-loss failsafe delay (sim s)")
+    ap.add_argument(
+        "--secure",
+        default="",
+        metavar="DIR",
+        help="secure profile: the Zenoh configs of deploy/secure/gen_configs (needs --endpoint)",
+    )
+    ap.add_argument("--endpoint", default="", help="the router's endpoint (default: a free loopback TCP port)")
     ap.add_argument("--out", default="runs", help="directory of the MCAP recording")
     ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the mission (s)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -115,7 +128,9 @@ def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
         ServiceSpec(name="planning", module="harpia.services.planning.service"),
         ServiceSpec(name="fault", module="harpia.services.fault.service"),
         ServiceSpec(name="goals", module="harpia.services.goals.service"),
-        ServiceSpec(name="mission", module="harpia.services.mission.service"),
+        ServiceSpec(
+            name="mission", module="harpia.services.mission.service", args=["--path-planner", args.path_planner]
+        ),
     ]
 
 
@@ -123,7 +138,6 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     """Fly one mission over a fresh mesh; the summary (DESIGN.md §4 fields)."""
     from harpia.deploy.config import LauncherConfig, MeshConfig, MissionOptions, ServiceSpec
     from harpia.deploy.launcher import Launcher
-    from harpia.services.mesh.zenoh_bus import ZenohBus
 
     _, _, spec, map_arg, mission_path = _validate(args, demo)
     os.makedirs(args.out, exist_ok=True)
@@ -132,9 +146,11 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     # file as its own earlier part, after a restart).
     for stale in [p for p in [mcap, *glob.glob(mcap[: -len(".mcap")] + ".*.mcap")] if os.path.exists(p)]:
         os.unlink(stale)
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    if args.secure and not args.endpoint:
+        raise InputError("--secure: give the --endpoint the configs were generated for (tls/HOST:PORT)")
+    endpoint = args.endpoint or f"tcp/127.0.0.1:{_free_port()}"
     cfg = LauncherConfig(
-        mesh=MeshConfig(endpoint=endpoint, uav=args.uav),
+        mesh=MeshConfig(endpoint=endpoint, uav=args.uav, zenoh_config_dir=args.secure),
         mission=MissionOptions(
             map=map_arg, drone=args.drone or "", health=args.health, seed=args.seed, start=spec.start
         ),
@@ -147,7 +163,7 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     cfg = msgspec.structs.replace(
         cfg, services=[ServiceSpec(name="recorder", module="harpia.replay.recorder", args=rec_args), *cfg.services]
     )
-    say = (lambda _m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    say: Callable[[str], None] = (lambda _m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     t0 = time.monotonic()
     summary: MissionSummary | None = None
     # Starting all services takes ~3 s here; under load (benchmarks, CI) allow more.
@@ -156,7 +172,7 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     restarts: dict[str, int] = {}
     with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)) as launcher:
         say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
-        with ZenohBus(uav=args.uav, endpoint=endpoint) as bus:
+        with _operator_bus(args, endpoint) as bus:
             for name in ("mission/status", "goals/accepted"):
                 bus.subscribe(topic(name))
             time.sleep(0.05)  # let the subscriptions reach the router before the start
@@ -188,6 +204,18 @@ def run(args: argparse.Namespace, demo: bool) -> int:
     else:
         _print_summary(out)
     return {"completed": 0, "infeasible": 3}.get(str(out["status"]), 1)
+
+
+def _operator_bus(args: argparse.Namespace, endpoint: str) -> Any:
+    """This command's own session: the operator's identity in the secure profile."""
+    from harpia.services.mesh.zenoh_bus import ZenohBus
+
+    if args.secure:
+        import zenoh
+
+        conf = zenoh.Config.from_file(os.path.join(args.secure, "operator.json5"))
+        return ZenohBus(uav=args.uav, endpoint=endpoint, config=conf)
+    return ZenohBus(uav=args.uav, endpoint=endpoint)
 
 
 def _wait(bus: Any, timeout: float, say: Any) -> MissionSummary | None:
@@ -254,6 +282,7 @@ def summary_json(s: MissionSummary, wall: float, mcap: str) -> dict[str, Any]:
         "replans": s.replans,
         "plan_time_s": {"mean": round(s.wall_plan_time_mean_s, 4), "max": round(s.wall_plan_time_max_s, 4)},
         "path_planners": {p.planner: p.count for p in s.path_planners},
+        "path_time_s": round(s.wall_path_time_s, 4),
         "battery_min_pct": round(s.battery_min_pct, 2),
         "battery_final_pct": round(s.battery_final_pct, 2),
         "landed_at": s.landed_at or None,

@@ -61,6 +61,7 @@ MAX_RETURNS = 2  # flights home followed by a replan; the next one ends the miss
 class MissionState:
     fmap: FarmMap
     profile: DroneProfile
+    path_planner: str = "auto"  # the planner asked for every route (auto: the KNN selector)
     phase: str = "waiting"  # waiting, planning, fault, acting, returning, done
     problem: PlanningProblem | None = None
     goals: list[Goal] = field(default_factory=list)
@@ -90,6 +91,7 @@ class MissionState:
     battery_min: float = 100.0
     plan_times: list[float] = field(default_factory=list)
     planners: Counter[str] = field(default_factory=Counter)
+    path_time: float = 0.0
     return_base: str = ""
     returns: int = 0  # flights home on fault detection's word, each followed by a replan
     rate_est: float = 0.0  # fault detection's latest discharge estimate (%/s), 0 = none yet
@@ -98,8 +100,8 @@ class MissionState:
     end_reason: str = ""
 
 
-def make_core(fmap: FarmMap, profile: DroneProfile) -> tuple[Any, MissionState]:
-    return step, MissionState(fmap=fmap, profile=profile)
+def make_core(fmap: FarmMap, profile: DroneProfile, path_planner: str = "auto") -> tuple[Any, MissionState]:
+    return step, MissionState(fmap=fmap, profile=profile, path_planner=path_planner)
 
 
 def _next_id(s: MissionState) -> int:
@@ -469,7 +471,14 @@ def _run_step(s: MissionState, now: float, out: Out) -> None:
         out.append(
             (
                 "paths/request",
-                RouteRequest(req_id=rid, origin=_here_geo(s), dest=_geo(s, st.target), battery_pct=battery, seed=rid),
+                RouteRequest(
+                    planner=s.path_planner,  # type: ignore[arg-type]
+                    req_id=rid,
+                    origin=_here_geo(s),
+                    dest=_geo(s, st.target),
+                    battery_pct=battery,
+                    seed=rid,
+                ),
             )
         )
         return
@@ -495,6 +504,7 @@ def _on_path(s: MissionState, r: RouteReply | CoverageReply, out: Out) -> None:
     s.expect_req = -1
     if isinstance(r, RouteReply):
         s.planners[r.planner] += 1
+        s.path_time += r.wall_time_s
     if not r.ok:
         if s.phase == "returning":
             _finish(s, "aborted", f"no route to base {s.return_base!r}: {r.reason}", out)
@@ -636,7 +646,17 @@ def _start_return(s: MissionState, reason: str, out: Out, from_here: bool = Fals
     battery = t.battery_pct if t else 0.0
     origin = _here_geo(s) if t else _geo(s, s.here or base)
     out.append(
-        ("paths/request", RouteRequest(req_id=rid, origin=origin, dest=_geo(s, base), battery_pct=battery, seed=rid))
+        (
+            "paths/request",
+            RouteRequest(
+                planner=s.path_planner,  # type: ignore[arg-type]
+                req_id=rid,
+                origin=origin,
+                dest=_geo(s, base),
+                battery_pct=battery,
+                seed=rid,
+            ),
+        )
     )
 
 
@@ -653,6 +673,7 @@ def _finish(s: MissionState, status: str, reason: str, out: Out) -> None:
         replans=s.replans,
         wall_plan_time_mean_s=sum(times) / len(times),
         wall_plan_time_max_s=max(times),
+        wall_path_time_s=s.path_time,
         path_planners=[PlannerCount(planner=k, count=v) for k, v in sorted(s.planners.items())],
         battery_min_pct=s.battery_min if t else 0.0,
         battery_final_pct=t.battery_pct if t else 0.0,

@@ -894,6 +894,74 @@ def _table(rows: list[dict[str, Any]], cols: Sequence[tuple[str, Any]]) -> list[
     return ["| " + " | ".join(h for h, _ in cols) + " |", "|" + "---|" * len(cols), *(_cells(r, cols) for r in rows)]
 
 
+def _ok(r: dict[str, Any]) -> bool:
+    return bool(r["completed"] == r["drones_asked"] and r["control_lost"] == 0 and r["leftover_processes"] == 0)
+
+
+def limits(rows: list[dict[str, Any]]) -> list[str]:
+    """What the figures say about the limit, one bullet per fact."""
+    out = []
+    ok = [r for r in rows if _ok(r)]
+    for lease in sorted({r["lease_ms"] for r in rows}):
+        mine = [r for r in rows if r["lease_ms"] == lease]
+        good = [r["drones_asked"] for r in mine if _ok(r)]
+        bad = [r for r in mine if not _ok(r)]
+        what = f"lease {lease / 1000:g} s" if lease else "default Zenoh lease (1 s)"
+        parts = [f"every mission completed with 0 control messages lost up to N={max(good)}"] if good else []
+        parts += [
+            f"at N={r['drones_asked']}: {r['completed']} of {r['drones_asked']} completed ({r['statuses']}),"
+            f" {r['control_lost']} control messages lost"
+            for r in bad
+        ]
+        line = f"- {what}: " + "; ".join(parts)
+        out.append(line + ".")
+    if ok:
+        big = max(ok, key=lambda r: r["drones_asked"])
+        per = big["mem_used_mb_per_drone"]
+        if per > 0:
+            room = big["mem_available_mb"]["before"] / per
+            out.append(
+                f"- Memory is not the limit: {per:.0f} MB per drone (MemAvailable drop at N={big['drones_asked']};"
+                f" the sum of VmHWM, {big['hwm_mb_per_drone']:.0f} MB, counts shared pages per process), so the free"
+                f" RAM would hold ~{room:.0f} drones."
+            )
+        one = min(ok, key=lambda r: r["drones_asked"])
+        out.append(
+            f"- CPU is: the drones kept {big['cpu_busy_pct']} % of the cores busy at N={big['drones_asked']}; wall time"
+            f" per mission {one['mission_wall_s']['mean']} s at N={one['drones_asked']} ->"
+            f" {big['mission_wall_s']['mean']} s at N={big['drones_asked']}, fault decision p99"
+            f" {_lat('fault')(one)} -> {_lat('fault')(big)} ms."
+        )
+        out.append(
+            f"- The router is not: {big['router_cpu_s']} CPU s and {big['router_hwm_mb']:.0f} MB peak RSS"
+            f" at N={big['drones_asked']}."
+        )
+    return out
+
+
+NOTES = (
+    "Mechanisms behind the figures:",
+    "",
+    "- The simulated drones fly as fast as the CPU allows (a 10-40 min mission in ~1 s wall alone), so N drones",
+    "  at once is a worst case: every service of every drone is busy at the same time. Latencies grow with N",
+    "  because 7N processes share 2 cores. No seq gap appeared at any N; requests left unanswered (`control",
+    "  lost` > 0) only where the services that should answer had been killed (the lease, below).",
+    "- `aborted` is the mission manager's own decision (fault detection judging the battery short for the next",
+    "  action), not a mesh failure; the seq and pairing checks of those recordings are clean.",
+    "- With the default 1 s Zenoh lease (zenoh_bus.make_config), a router or client starved of CPU for more than",
+    "  1 s drops sessions; every liveliness token goes with them, and each drone's launcher (joining an",
+    "  external router, `[mesh] router = false`) takes the lost tokens for frozen services and kills them. Its",
+    "  guard against router hiccups (`_router_settled`) only covers a router it runs itself. A message published",
+    "  while a session is down is lost, with no retry: at N=32 one goal manager's DistanceRequest was never",
+    "  answered and that mission stalled until the timeout.",
+    "- A longer lease for the router and the services (a Zenoh config file; `N@LEASE_MS` in --sizes) moves the",
+    "  limit but does not remove it: each launcher's own session keeps the 1 s lease (the Launcher takes no",
+    "  Zenoh config), and the 32 launchers share this runner process.",
+    "- Each drone's launcher lives in a thread that stays alive until the fleet stops: the launcher sets",
+    "  PR_SET_PDEATHSIG, which fires when the *thread* that spawned a child exits.",
+)
+
+
 def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> None:
     """The figures as markdown; the analysis of what limits N is in the hand-written part below."""
     lines = [
@@ -935,7 +1003,7 @@ def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> 
             f" {mem['min']} MB at the lowest; recordings complete: {r['recordings_complete']}"
             + (f"; limit: {r['limit']}" if r["limit"] else "")
         )
-    lines.append("")
+    lines += ["", "## What limits N", "", *limits(rows), "", *NOTES, ""]
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     with open(path, "w") as f:
         f.write("\n".join(lines))

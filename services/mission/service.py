@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from harpia.services.mesh.cli import ArgParser
 from harpia.services.mesh.shell import ServiceContext, serve
 from harpia.services.mission.core import make_core
 
@@ -19,12 +20,21 @@ INPUTS = [
 ]
 
 
+def extra_args(ap: ArgParser) -> None:
+    ap.add_argument(
+        "--path-planner",
+        choices=["auto", "visgraph", "rrt", "hga", "pfp"],
+        default="auto",
+        help="planner asked for every route (auto: the KNN selector)",
+    )
+
+
 def build(ctx: ServiceContext) -> tuple[Any, Any]:
-    return make_core(ctx.fmap, ctx.profile)
+    return make_core(ctx.fmap, ctx.profile, ctx.args.path_planner)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return serve("mission", INPUTS, build, argv)
+    return serve("mission", INPUTS, build, argv, extra_args=extra_args)
 
 
 if __name__ == "__main__":

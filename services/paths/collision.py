@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 import shapely
 from harpia.schemas.geo import FarmMap
-from harpia.services.paths.raycast import OUTSIDE, FloatArray, RayCaster, polygons_of
+from harpia.services.paths.raycast import OUTSIDE, BoolArray, FloatArray, RayCaster, polygons_of
 from harpia.services.paths.route import XY
 from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
@@ -117,7 +117,7 @@ class CollisionModel:
     def segment_ok(self, p: XY, q: XY) -> bool:
         return bool(self.rc.segment_within(float(p[0]), float(p[1]), float(q[0]), float(q[1])))
 
-    def segments_ok(self, p: FloatArray, q: FloatArray) -> FloatArray:
+    def segments_ok(self, p: FloatArray, q: FloatArray) -> BoolArray:
         return np.asarray(self.rc.segments_within(p, q))
 
     def segment_ok_exact(self, p: XY, q: XY) -> bool:

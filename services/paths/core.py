@@ -92,14 +92,20 @@ def on_route(st: PathsState, req: RouteRequest) -> RouteReply:
 
 
 def on_coverage(st: PathsState, req: CoverageRequest) -> CoverageReply:
-    base = {"req_id": req.req_id, "region": req.region, "task": req.task}
     try:
         r = coverage(st.fmap, req.region, req.task, st.profile, st.cmodel)
     except InputError as e:
-        return CoverageReply(ok=False, reason=str(e), **base)
+        return CoverageReply(req_id=req.req_id, region=req.region, task=req.task, ok=False, reason=str(e))
     if isinstance(r, NoRoute):
-        return CoverageReply(ok=False, reason=r.reason, **base)
-    return CoverageReply(ok=True, waypoints=_geo(st.fmap, r.points), length_m=r.length_m, **base)
+        return CoverageReply(req_id=req.req_id, region=req.region, task=req.task, ok=False, reason=r.reason)
+    return CoverageReply(
+        req_id=req.req_id,
+        region=req.region,
+        task=req.task,
+        ok=True,
+        waypoints=_geo(st.fmap, r.points),
+        length_m=r.length_m,
+    )
 
 
 def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:

@@ -33,7 +33,8 @@ def _resample(path: list[XY], k: int) -> FloatArray:
         inner = np.asarray([path[0]], dtype=np.float64)
     m = len(inner)
     idx = (np.arange(k) * m) // k if m <= k else np.linspace(0, m - 1, k).round().astype(int)
-    return inner[idx]
+    picked: FloatArray = inner[idx]
+    return picked
 
 
 def greedy_walk(

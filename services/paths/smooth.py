@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import FloatArray
+from harpia.services.paths.raycast import BoolArray, FloatArray
 from harpia.services.paths.route import XY, polyline_length
 
 
@@ -40,7 +40,7 @@ def shortcut(cm: CollisionModel, pts: FloatArray) -> FloatArray:
     return _arr(out)
 
 
-def _both_ok(cm: CollisionModel, a: FloatArray, q: FloatArray, c: FloatArray) -> FloatArray:
+def _both_ok(cm: CollisionModel, a: FloatArray, q: FloatArray, c: FloatArray) -> BoolArray:
     """Segments a-q and q-c both valid, in one batched check."""
     ok = cm.segments_ok(np.concatenate([a, q]), np.concatenate([q, c]))
     k = len(a)

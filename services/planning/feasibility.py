@@ -54,7 +54,9 @@ def need_pct(inst: Instance, t: Task, bases: list[str] | None = None) -> tuple[f
         best_reach = min(best_reach, reach)
         # The model's conditions on a task: region_margin left after it, and the reserve at the
         # nearest base after flying there.
-        best = min(best, leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin)))
+        best = min(
+            best, leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin))
+        )
     return best, best_reach
 
 
@@ -67,7 +69,10 @@ def _from_start(inst: Instance, t: Task) -> bool:
     rate, v = inst.discharge, inst.speed
     leg = rate * ((inst.climb_s if inst.landed0 else 0.0) + d / v)
     back = rate * (home / v + inst.climb_s)
-    return bool(leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin)) <= inst.battery0)
+    return bool(
+        leg + rate * inst.task_s(t) + max(inst.region_margin, back + max(inst.reserve, inst.base_margin))
+        <= inst.battery0
+    )
 
 
 def infeasible_reason(inst: Instance) -> str:

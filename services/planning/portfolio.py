@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Literal
 
 from harpia.schemas.errors import InputError
 from harpia.schemas.goals import Goal
@@ -19,6 +20,7 @@ from harpia.services.planning.feasibility import infeasible_reason, infeasible_t
 from harpia.services.planning.model import build
 from harpia.services.planning.problem import Instance, Task, instance
 from harpia.services.planning.validate import (
+    Timed,
     check,
     exact_schedule,
     makespan,
@@ -37,7 +39,7 @@ def plan_id_of(problem_id: str) -> str:
 
 def _accept(
     inst: Instance, seq: Sequence[tuple[str, Sequence[str]]], engine_s: Sequence[float], tol: float
-) -> tuple[list[object], float, str]:
+) -> tuple[list[Timed], float, str]:
     """(schedule, makespan, '') when valid, else ([], 0, reason)."""
     sched = exact_schedule(inst, seq)
     if not all(abs(d - float(s.duration)) <= tol for d, s in zip(engine_s, sched, strict=True)):
@@ -82,7 +84,9 @@ def _plan(
 def _external(p: PlanningProblem, inst: Instance, engine: str, cap: float, t0: float) -> Plan | PlanFailure:
     ext = tamer.run(p, engine, cap)
     if ext.status != "solved":
-        kind = "timeout" if ext.status == "timeout" else ("no_plan" if ext.status == "no_plan" else "error")
+        kind: Literal["timeout", "no_plan", "error"] = (
+            "timeout" if ext.status == "timeout" else ("no_plan" if ext.status == "no_plan" else "error")
+        )
         return PlanFailure(
             problem_id=p.problem_id,
             kind=kind,

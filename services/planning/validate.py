@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Literal, cast
 
 from harpia.schemas.planning import PlanAction
 from harpia.services.planning.model import Model, q
@@ -19,6 +20,11 @@ from harpia.services.planning.problem import Instance
 from unified_planning.engines.plan_validator import TimeTriggeredPlanValidator
 from unified_planning.engines.results import ValidationResultStatus
 from unified_planning.plans import ActionInstance, TimeTriggeredPlan
+
+# The values of PlanAction.name (schemas/planning.py): the domain's actions.
+ActionName = Literal[
+    "go_to", "go_to_base", "take_image", "pulverize_region", "recharge_battery", "recharge_input", "clean_camera"
+]
 
 SEPARATION_S = Fraction(1, 100)
 DURATION_TOLERANCE_S = 1e-3
@@ -111,7 +117,8 @@ def durations_agree(engine_s: Sequence[float], sched: Sequence[Timed]) -> bool:
 def plan_actions(sched: Sequence[Timed]) -> list[PlanAction]:
     return [
         PlanAction(
-            name=s.name,
+            # exact_schedule rejects any other name, so this is one of PlanAction's
+            name=cast(ActionName, s.name),
             args=list(s.args),
             start_s=round(float(s.start), 6),
             duration_s=round(float(s.duration), 6),

@@ -20,10 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from harpia.schemas import topics as reg
+from harpia.schemas.base import GeoPoint
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.geo import FarmMap, resolve_map
 from harpia.schemas.telemetry import Telemetry
-from harpia.schemas.vehicle import Arm, CommandDone, FlyRoute, GeoPoint, Takeoff
+from harpia.schemas.vehicle import Arm, CommandDone, FlyRoute, Takeoff
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.testing import router, service_process, wait_until
 from harpia.services.mesh.zenoh_bus import ZenohBus
@@ -44,8 +45,11 @@ def long_flight(fmap: FarmMap, legs: int) -> list[Any]:
         return GeoPoint(lon=lon, lat=lat)
 
     wps = [g(0, 2000) if i % 2 == 0 else g(0, 0) for i in range(legs)]
-    return [Arm(cmd_id=1), Takeoff(cmd_id=2, alt_m=30.0),
-            FlyRoute(cmd_id=3, waypoints=wps, speed_mps=DEFAULT_PROFILE.cruise_speed_mps)]
+    return [
+        Arm(cmd_id=1),
+        Takeoff(cmd_id=2, alt_m=30.0),
+        FlyRoute(cmd_id=3, waypoints=wps, speed_mps=DEFAULT_PROFILE.cruise_speed_mps),
+    ]
 
 
 def bench_alone(fmap: FarmMap, wind: WindConfig, repeat: int) -> dict[str, float]:
@@ -108,14 +112,40 @@ def upload(c: Any, items: list[tuple[float, float]]) -> float:
                 raise RuntimeError(f"upload refused: {m.type}")
             return time.perf_counter() - t0
         lon, lat = items[m.seq]
-        c.mav.mission_item_int_send(1, 1, m.seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT,
-                                    0, 1, 0, 0, 0, 0, int(lat * 1e7), int(lon * 1e7), 30)
+        c.mav.mission_item_int_send(
+            1,
+            1,
+            m.seq,
+            mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            mav.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            0,
+            int(lat * 1e7),
+            int(lon * 1e7),
+            30,
+        )
 
 
 def bench_mavlink(fmap: FarmMap, tmp: Path, key: bytes | None, repeat: int) -> dict[str, float]:
     port = free_udp_port()
-    args = ["-m", "harpia.services.vehicle.cli", "--map", "farm", "--mavlink", f"udpout:127.0.0.1:{port}",
-            "--max-seconds", "60", "--stream-hz", "50", "--speedup", "10"]
+    args = [
+        "-m",
+        "harpia.services.vehicle.cli",
+        "--map",
+        "farm",
+        "--mavlink",
+        f"udpout:127.0.0.1:{port}",
+        "--max-seconds",
+        "60",
+        "--stream-hz",
+        "50",
+        "--speedup",
+        "10",
+    ]
     if key:
         args += ["--mavlink-key", key.hex()]
     x, y = fmap.bases["base_1"]
@@ -141,19 +171,51 @@ def bench_mavlink(fmap: FarmMap, tmp: Path, key: bytes | None, repeat: int) -> d
 def bench_bridge(tmp: Path) -> dict[str, float]:
     """Harpia Telemetry published by the bridge per wall second, vehicle at speedup 50."""
     port = free_udp_port()
-    sim = ["-m", "harpia.services.vehicle.cli", "--map", "farm", "--mavlink", f"udpout:127.0.0.1:{port}",
-           "--max-seconds", "60", "--stream-hz", "50", "--speedup", "50", "--mavlink-key", KEY.hex()]
+    sim = [
+        "-m",
+        "harpia.services.vehicle.cli",
+        "--map",
+        "farm",
+        "--mavlink",
+        f"udpout:127.0.0.1:{port}",
+        "--max-seconds",
+        "60",
+        "--stream-hz",
+        "50",
+        "--speedup",
+        "50",
+        "--mavlink-key",
+        KEY.hex(),
+    ]
     with router(log=tmp / "router2.log") as ep:
-        br = ["-m", "harpia.services.vehicle.bridge", "--endpoint", ep, "--map", "farm", "--max-seconds", "60",
-              "--mavlink", f"udpin:127.0.0.1:{port}", "--mavlink-key", KEY.hex(), "--telemetry-hz", "10"]
-        with (service_process(sim, tmp / "sim2.log"), service_process(br, tmp / "bridge.log"),
-              ZenohBus(endpoint=ep) as bus):
+        br = [
+            "-m",
+            "harpia.services.vehicle.bridge",
+            "--endpoint",
+            ep,
+            "--map",
+            "farm",
+            "--max-seconds",
+            "60",
+            "--mavlink",
+            f"udpin:127.0.0.1:{port}",
+            "--mavlink-key",
+            KEY.hex(),
+            "--telemetry-hz",
+            "10",
+        ]
+        with (
+            service_process(sim, tmp / "sim2.log"),
+            service_process(br, tmp / "bridge.log"),
+            ZenohBus(endpoint=ep) as bus,
+        ):
             bus.subscribe(reg.topic("vehicle/telemetry"))
             got: list[float] = []
 
             def first() -> bool:
                 env = bus.recv(0.05)
                 return env is not None
+
             wait_until(first, 15.0)
             t0 = time.perf_counter()
             while time.perf_counter() - t0 < 3.0:

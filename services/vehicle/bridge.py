@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import msgspec
 from harpia.schemas import topics as reg
@@ -38,9 +38,10 @@ from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.vehicle.bridge_link import VehicleLink
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.core import COMMAND, REPLY, TELEMETRY
-from harpia.services.vehicle.mavlink_link import SPRAY_SERVO, mav, open_link, parse_key
-from harpia.services.vehicle.sim import Ground, Result, Sim, make_sim
+from harpia.services.vehicle.mavlink_link import SPRAY_SERVO, LogLevel, open_link, parse_key
+from harpia.services.vehicle.sim import EventKind, Ground, Result, Sim, make_sim
 from harpia.services.vehicle.wind import WindConfig
+from pymavlink.dialects.v20 import common as mav
 
 LINK_GIVE_UP_S = 30.0  # wall seconds after the link is declared lost before the command in flight fails
 MIN_WAIT_WALL_S = 5.0  # a timeout on the vehicle's clock also needs this much wall time (fast SITL)
@@ -49,8 +50,9 @@ Item = tuple[int, int, tuple[float, float, float, float], float, float, float]
 
 
 class Bridge:
-    def __init__(self, bus: Bus, link: VehicleLink, mirror: Sim, telemetry_hz: float,
-                 give_up_s: float = LINK_GIVE_UP_S) -> None:
+    def __init__(
+        self, bus: Bus, link: VehicleLink, mirror: Sim, telemetry_hz: float, give_up_s: float = LINK_GIVE_UP_S
+    ) -> None:
         self.bus, self.link, self.mirror = bus, link, mirror
         self.give_up_s = give_up_s
         self.period = 1.0 / telemetry_hz
@@ -68,7 +70,7 @@ class Bridge:
         stamped = msgspec.structs.replace(msg, t=self.link.t, seq=n, uav=self.bus.uav)
         self.bus.publish(reg.topic(topic), stamped)
 
-    def log(self, level: str, text: str) -> None:
+    def log(self, level: LogLevel, text: str) -> None:
         self.publish("log", LogMessage(level=level, service="vehicle", text=text))
         print(f"[vehicle-bridge] {level}: {text}", file=sys.stderr, flush=True)
 
@@ -76,8 +78,9 @@ class Bridge:
         tel = self.mirror.telemetry()
         volts = self.link.sys_mv / 1000.0 if self.link.sys_mv > 0 else tel.voltage_v
         mode: FlightMode = self.mode if self.mirror.airborne else "landed"
-        self.publish(TELEMETRY, msgspec.structs.replace(tel, mode=mode, voltage_v=volts, wind_east_mps=0.0,
-                                                        wind_north_mps=0.0))
+        self.publish(
+            TELEMETRY, msgspec.structs.replace(tel, mode=mode, voltage_v=volts, wind_east_mps=0.0, wind_north_mps=0.0)
+        )
 
     def status(self, text: str) -> None:
         """STATUSTEXT from the vehicle -> events (the Harpia sim prefixes the event's kind)."""
@@ -87,7 +90,8 @@ class Bridge:
             lon, lat = s.fmap.to_wgs84(s.body.px, s.body.py)
             self.publish(TELEMETRY, GeofenceViolation(lon=lon, lat=lat, zone=text.split(": ", 1)[1]))
         elif kind in ("fault", "failsafe", "low_battery", "landed"):
-            self.publish(TELEMETRY, VehicleEvent(kind=kind, text=text.split(": ", 1)[-1]))
+            # the membership test is what makes it an EventKind; mypy does not narrow str by `in`
+            self.publish(TELEMETRY, VehicleEvent(kind=cast(EventKind, kind), text=text.split(": ", 1)[-1]))
         else:
             self.publish(TELEMETRY, VehicleEvent(kind="info", text=text))
 
@@ -96,8 +100,10 @@ class Bridge:
         up = self.link.up()
         if up != self.link_was_up:
             self.link_was_up = up
-            self.publish(TELEMETRY, VehicleEvent(kind="link_restored" if up else "link_lost",
-                                                 text="MAVLink " + ("up" if up else "silent")))
+            self.publish(
+                TELEMETRY,
+                VehicleEvent(kind="link_restored" if up else "link_lost", text="MAVLink " + ("up" if up else "silent")),
+            )
         if up and self.link.positions and self.link.t >= self.next_tel:
             self.telemetry()
             self.next_tel = self.link.t + self.period
@@ -119,8 +125,10 @@ class Bridge:
                 silent_since = silent_since or time.monotonic()
                 silent = time.monotonic() - self.link.last_rx
                 if time.monotonic() - silent_since > self.give_up_s:
-                    return (False, f"link lost for {silent:.1f} s during {what}: "
-                                   "the vehicle's own failsafe is in charge")
+                    return (
+                        False,
+                        f"link lost for {silent:.1f} s during {what}: the vehicle's own failsafe is in charge",
+                    )
             else:
                 silent_since = None
         return (True, "")
@@ -138,8 +146,10 @@ class Bridge:
         if reason:
             return
         ok, why = self.fly(cmd, activity)
-        if ok and activity is not None and getattr(activity, "on_done", None) is not None:
-            ok, why = activity.on_done(s)
+        # Fly and the ground activities take an on_done check; an Activity in general has none.
+        on_done: Callable[[Sim], Result] | None = getattr(activity, "on_done", None)
+        if ok and on_done is not None:
+            ok, why = on_done(s)
         self.pump(0.0)
         if self.link.up():  # a dead link's mirror is stale: no sample rather than a wrong one
             self.telemetry()
@@ -160,8 +170,11 @@ class Bridge:
             link.guided()
             if link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, cmd.alt_m) != mav.MAV_RESULT_ACCEPTED:
                 return (False, "the autopilot refused to take off")
-            res = self.wait(lambda: s.airborne and s.body.pz >= cmd.alt_m - 0.5 and abs(s.body.vz) < 0.5,
-                            3 * cmd.alt_m / p.climb_speed_mps + 60, "take-off")
+            res = self.wait(
+                lambda: s.airborne and s.body.pz >= cmd.alt_m - 0.5 and abs(s.body.vz) < 0.5,
+                3 * cmd.alt_m / p.climb_speed_mps + 60,
+                "take-off",
+            )
             self.mode = "hold"
             return res
         if isinstance(cmd, Land):
@@ -210,12 +223,15 @@ class Bridge:
             return (False, "the autopilot refused to start the mission")
         b = s.body
         pts = [s.fmap.to_local(w.lon, w.lat) for w in cmd.waypoints]
-        length = sum(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5
-                     for (x0, y0), (x1, y1) in zip([(b.px, b.py), *pts], pts, strict=False))
+        length = sum(
+            ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5
+            for (x0, y0), (x1, y1) in zip([(b.px, b.py), *pts], pts, strict=False)
+        )
         budget = 3 * length / cmd.speed_mps + 120
         if isinstance(cmd, ReturnToBase):
-            res = self.wait(lambda: last_nav in link.reached or (not s.airborne and bool(link.reached)),
-                            budget, "return to base")
+            res = self.wait(
+                lambda: last_nav in link.reached or (not s.airborne and bool(link.reached)), budget, "return to base"
+            )
             if res[0]:
                 res = self.wait(lambda: not s.airborne, 120, "landing at the base")
         else:
@@ -262,8 +278,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--telemetry-hz", type=float, default=1.0, help="telemetry rate on the vehicle's clock")
     ap.add_argument("--target-system", type=int, default=0, help="vehicle system id (0: the first heard)")
     ap.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds of silence: link lost")
-    ap.add_argument("--link-give-up", type=float, default=LINK_GIVE_UP_S,
-                    help="wall seconds after the link is lost before the command in flight fails")
+    ap.add_argument(
+        "--link-give-up",
+        type=float,
+        default=LINK_GIVE_UP_S,
+        help="wall seconds after the link is lost before the command in flight fails",
+    )
     ap.add_argument("--start", default=None, help="(unused by the bridge; accepted for launcher symmetry)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     try:
@@ -278,7 +298,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         key = parse_key(args.mavlink_key)  # bad input fails before anything is opened
         bridge: Bridge | None = None
 
-        def log(level: str, text: str) -> None:
+        def log(level: LogLevel, text: str) -> None:
             if bridge is not None:
                 bridge.log(level, text)
             else:

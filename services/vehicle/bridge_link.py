@@ -15,8 +15,9 @@ from collections.abc import Callable
 from typing import Any
 
 from harpia.services.vehicle import battery
-from harpia.services.vehicle.mavlink_link import Log, Reader, mav
+from harpia.services.vehicle.mavlink_link import Log, Reader
 from harpia.services.vehicle.sim import Sim
+from pymavlink.dialects.v20 import common as mav
 
 LINK_TIMEOUT_S = 3.0  # wall seconds without a message: link lost
 ACK_TIMEOUT_S = 1.0
@@ -26,8 +27,15 @@ ARDUPILOT_AUTO = 3
 
 
 class VehicleLink:
-    def __init__(self, conn: Any, mirror: Sim, log: Log, target_system: int = 0,
-                 on_status: Callable[[str], None] | None = None, link_timeout_s: float = LINK_TIMEOUT_S) -> None:
+    def __init__(
+        self,
+        conn: Any,
+        mirror: Sim,
+        log: Log,
+        target_system: int = 0,
+        on_status: Callable[[str], None] | None = None,
+        link_timeout_s: float = LINK_TIMEOUT_S,
+    ) -> None:
         self.conn, self.m = conn, conn.mav
         self.mirror, self.log = mirror, log
         self.reader = Reader(conn, log)
@@ -167,7 +175,18 @@ class VehicleLink:
                     if not 0 <= msg.seq < len(items):
                         continue
                     c, frame, prm, lat, lon, alt = items[msg.seq]
-                    self.m.mission_item_int_send(self.target, 1, msg.seq, frame, c, int(msg.seq == 0), 1, *prm,
-                                                 round(lat * 1e7), round(lon * 1e7), alt)
+                    self.m.mission_item_int_send(
+                        self.target,
+                        1,
+                        msg.seq,
+                        frame,
+                        c,
+                        int(msg.seq == 0),
+                        1,
+                        *prm,
+                        round(lat * 1e7),
+                        round(lon * 1e7),
+                        alt,
+                    )
                     deadline = time.monotonic() + 1.5
         return "mission upload timed out"

@@ -71,16 +71,21 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
         if not 0.1 <= args.link_timeout <= 3600.0:
             raise InputError(f"--link-timeout {args.link_timeout}: must be in [0.1, 3600] s of simulated time")
         key = parse_key(args.mavlink_key)
-        sim = make_sim(fmap, profile, args.health, args.seed, start, wind_from_args(args),
-                       schedule(load_scenario(args.faults)))
+        sim = make_sim(
+            fmap, profile, args.health, args.seed, start, wind_from_args(args), schedule(load_scenario(args.faults))
+        )
         sim.link_timeout_ticks = round(args.link_timeout * TICKS_PER_S)
         conn = open_link(args.mavlink, args.sysid, 1, key, _log)
         stop = _Stop()
-        _log("info", f"vehicle {args.sysid} at {start} on {fmap.name!r}, MAVLink 2 on {args.mavlink}"
-             f"{' (signed)' if key else ''}, speedup {args.speedup:g}")
+        _log(
+            "info",
+            f"vehicle {args.sysid} at {start} on {fmap.name!r}, MAVLink 2 on {args.mavlink}"
+            f"{' (signed)' if key else ''}, speedup {args.speedup:g}",
+        )
         try:
             MavVehicle(sim, conn, _log, sysid=args.sysid, speedup=args.speedup, stream_hz=args.stream_hz).run(
-                args.max_seconds, stop)
+                args.max_seconds, stop
+            )
         finally:
             conn.close()
         return 0

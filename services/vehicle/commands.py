@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 
+from harpia.schemas.base import GeoPoint
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.vehicle import (
     Arm,
     CleanCamera,
     FlyRoute,
-    GeoPoint,
     Hold,
     Land,
     Recharge,

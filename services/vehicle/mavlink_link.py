@@ -14,7 +14,7 @@ os.environ["MAVLINK20"] = "1"
 import select
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 from harpia.schemas.errors import InputError
 from pymavlink import mavutil
@@ -32,7 +32,9 @@ FRAMES = (
     mav.MAV_FRAME_MISSION,
 )
 
-Log = Callable[[str, str], None]
+# The values of LogMessage.level (schemas/mission.py), so that a log line can be published as is.
+LogLevel = Literal["debug", "info", "warning", "error"]
+Log = Callable[[LogLevel, str], None]
 
 
 def parse_key(text: str | None) -> bytes | None:

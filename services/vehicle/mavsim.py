@@ -19,8 +19,9 @@ from typing import Any
 
 from harpia.schemas.telemetry import GeofenceViolation, VehicleEvent
 from harpia.services.vehicle.dynamics import Reference
-from harpia.services.vehicle.mavlink_link import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader, mav
+from harpia.services.vehicle.mavlink_link import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader
 from harpia.services.vehicle.sim import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
+from pymavlink.dialects.v20 import common as mav
 
 MODES = ("landed", "takeoff", "hold", "mission", "guided", "rtl", "land", "failsafe")  # custom_mode index
 UPLOAD_RETRY_S = 1.0
@@ -56,8 +57,16 @@ class Upload:
 
 
 class MavVehicle:
-    def __init__(self, sim: Sim, conn: Any, log: Log, sysid: int = 1, compid: int = 1, speedup: float = 1.0,
-                 stream_hz: float = 10.0) -> None:
+    def __init__(
+        self,
+        sim: Sim,
+        conn: Any,
+        log: Log,
+        sysid: int = 1,
+        compid: int = 1,
+        speedup: float = 1.0,
+        stream_hz: float = 10.0,
+    ) -> None:
         self.sim, self.conn, self.log = sim, conn, log
         self.m = conn.mav
         self.reader = Reader(conn, log)
@@ -110,8 +119,9 @@ class MavVehicle:
         sim = self.sim
         if sim.activity is None and sim.airborne:
             b = sim.body
-            sim.start(Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "hold",
-                          hold_ticks=10**12))
+            sim.start(
+                Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "hold", hold_ticks=10**12)
+            )
         res = sim.tick()
         if self.spraying and sim.airborne:
             self.spray_s += 1.0 / TICKS_PER_S
@@ -152,33 +162,55 @@ class MavVehicle:
             status = mav.MAV_STATE_CRITICAL
         self.m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_GENERIC, base, self.mode_index(), status)
         hlon, hlat = self.sim.fmap.to_wgs84(*self.home)
-        self.m.home_position_send(int(hlat * 1e7), int(hlon * 1e7), 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                  0.0, 0.0, 0.0)
+        self.m.home_position_send(
+            int(hlat * 1e7), int(hlon * 1e7), 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+        )
 
     def streams(self) -> None:
         sim, b = self.sim, self.sim.body
         tel = sim.telemetry()  # with GPS noise, if a fault injected it
         tboot = int(sim.t * 1000)
         hdg = int((math.degrees(math.atan2(b.vx, b.vy)) % 360.0) * 100) if math.hypot(b.vx, b.vy) > 0.2 else 65535
-        self.m.global_position_int_send(tboot, round(tel.lat * 1e7), round(tel.lon * 1e7),
-                                        int(b.pz * 1000), int(b.pz * 1000), int(b.vy * 100), int(b.vx * 100),
-                                        int(-b.vz * 100), hdg)
+        self.m.global_position_int_send(
+            tboot,
+            round(tel.lat * 1e7),
+            round(tel.lon * 1e7),
+            int(b.pz * 1000),
+            int(b.pz * 1000),
+            int(b.vy * 100),
+            int(b.vx * 100),
+            int(-b.vz * 100),
+            hdg,
+        )
         cells = sim.profile.battery.cells
         mv = int(tel.voltage_v * 1000)
         rem = round(sim.battery_pct)
         sensors = mav.MAV_SYS_STATUS_SENSOR_BATTERY | mav.MAV_SYS_STATUS_SENSOR_GPS
         self.m.sys_status_send(sensors, sensors, sensors, 100, mv, -1, rem, 0, 0, 0, 0, 0, 0)
         per_cell = [mv // cells] * min(cells, 10) + [65535] * (10 - min(cells, 10))
-        self.m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LION, 32767, per_cell,
-                                   -1, -1, -1, rem)
+        self.m.battery_status_send(
+            0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LION, 32767, per_cell, -1, -1, -1, rem
+        )
         mode = sim.mode()
-        landed = (mav.MAV_LANDED_STATE_ON_GROUND if not sim.airborne else
-                  mav.MAV_LANDED_STATE_TAKEOFF if mode == "takeoff" else
-                  mav.MAV_LANDED_STATE_LANDING if mode in ("land", "failsafe") else mav.MAV_LANDED_STATE_IN_AIR)
+        landed = (
+            mav.MAV_LANDED_STATE_ON_GROUND
+            if not sim.airborne
+            else mav.MAV_LANDED_STATE_TAKEOFF
+            if mode == "takeoff"
+            else mav.MAV_LANDED_STATE_LANDING
+            if mode in ("land", "failsafe")
+            else mav.MAV_LANDED_STATE_IN_AIR
+        )
         self.m.extended_sys_state_send(mav.MAV_VTOL_STATE_UNDEFINED, landed)
-        state = (mav.MISSION_STATE_NO_MISSION if not self.mission else
-                 mav.MISSION_STATE_ACTIVE if self.running else
-                 mav.MISSION_STATE_COMPLETE if self.current >= len(self.mission) else mav.MISSION_STATE_NOT_STARTED)
+        state = (
+            mav.MISSION_STATE_NO_MISSION
+            if not self.mission
+            else mav.MISSION_STATE_ACTIVE
+            if self.running
+            else mav.MISSION_STATE_COMPLETE
+            if self.current >= len(self.mission)
+            else mav.MISSION_STATE_NOT_STARTED
+        )
         self.m.mission_current_send(min(self.current, max(len(self.mission) - 1, 0)), len(self.mission), state)
 
     # ---- incoming ----
@@ -304,8 +336,9 @@ class MavVehicle:
 
     def land_here(self) -> None:
         sim = self.sim
-        self.start(Fly(sim.route_reference([], sim.profile.climb_speed_mps, sim.body.pz, land=True), "land",
-                       lands=True))
+        self.start(
+            Fly(sim.route_reference([], sim.profile.climb_speed_mps, sim.body.pz, land=True), "land", lands=True)
+        )
 
     def goto(self, lat: float, lon: float, alt: float, mode: Any, land: bool = False) -> str:
         sim = self.sim
@@ -378,8 +411,9 @@ class MavVehicle:
             elif c == mav.MAV_CMD_NAV_LOITER_TIME:
                 b = sim.body
                 n = max(1, int(it.params[0] * TICKS_PER_S))
-                self.start(Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "mission",
-                               hold_ticks=n))
+                self.start(
+                    Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "mission", hold_ticks=n)
+                )
             else:
                 self.statustext(mav.MAV_SEVERITY_WARNING, f"mission item {it.seq}: command {c} skipped")
             if why:
@@ -424,8 +458,18 @@ class MavVehicle:
             self.m.mission_ack_send(*up.src, mav.MAV_MISSION_UNSUPPORTED_FRAME)
             return
         scale = 1e7 if msg.get_type() == "MISSION_ITEM_INT" else 1.0
-        up.items.append(Item(msg.seq, msg.frame, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4),
-                             msg.x / scale, msg.y / scale, msg.z, msg.autocontinue))
+        up.items.append(
+            Item(
+                msg.seq,
+                msg.frame,
+                msg.command,
+                (msg.param1, msg.param2, msg.param3, msg.param4),
+                msg.x / scale,
+                msg.y / scale,
+                msg.z,
+                msg.autocontinue,
+            )
+        )
         up.last_request, up.retries = time.monotonic(), 0
         if len(up.items) < up.count:
             self.m.mission_request_int_send(*up.src, len(up.items))
@@ -440,8 +484,11 @@ class MavVehicle:
         self.m.mission_ack_send(*up.src, mav.MAV_MISSION_ACCEPTED)
 
     def check_mission(self, items: list[Item]) -> str:
-        pts = [self.sim.fmap.to_local(it.lon, it.lat) for it in items
-               if it.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND) and (it.lat or it.lon)]
+        pts = [
+            self.sim.fmap.to_local(it.lon, it.lat)
+            for it in items
+            if it.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LAND) and (it.lat or it.lon)
+        ]
         if not pts:
             return ""
         problem: str = self.sim.fence.route_problem(pts)
@@ -465,6 +512,16 @@ class MavVehicle:
             self.m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_INVALID_SEQUENCE)
             return
         it = self.mission[msg.seq]
-        self.m.mission_item_int_send(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
-                                     int(it.seq == self.current), it.autocontinue, *it.params,
-                                     round(it.lat * 1e7), round(it.lon * 1e7), it.alt)
+        self.m.mission_item_int_send(
+            msg.get_srcSystem(),
+            msg.get_srcComponent(),
+            it.seq,
+            it.frame,
+            it.command,
+            int(it.seq == self.current),
+            it.autocontinue,
+            *it.params,
+            round(it.lat * 1e7),
+            round(it.lon * 1e7),
+            it.alt,
+        )

@@ -29,8 +29,12 @@ def add_vehicle_args(ap: ArgParser) -> None:
     ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
     ap.add_argument("--wind-dir", type=float, default=0.0, help="direction the wind comes from (deg from north)")
     ap.add_argument("--wind-gust", type=float, default=0.0, help="gust standard deviation (m/s)")
-    ap.add_argument("--link-timeout", type=float, default=DEFAULT_LINK_TIMEOUT_S,
-                    help="simulated seconds without the mesh link before the vehicle returns to the nearest base")
+    ap.add_argument(
+        "--link-timeout",
+        type=float,
+        default=DEFAULT_LINK_TIMEOUT_S,
+        help="simulated seconds without the mesh link before the vehicle returns to the nearest base",
+    )
 
 
 def wind_from_args(args: Any) -> WindConfig:

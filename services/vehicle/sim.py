@@ -8,10 +8,13 @@ completion at once) and the MAVLink vehicle (mavsim.py: ticks paced by the wall 
 
 from __future__ import annotations
 
+import abc
+
 import math
 import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import msgspec
 from harpia.schemas.drone import DroneProfile
@@ -48,6 +51,8 @@ LINK_ABORT = "link lost"  # prefix of the abort reason of the link-loss failsafe
 
 Out = list[tuple[str, msgspec.Struct]]
 Result = tuple[bool, str]
+# The values of VehicleEvent.kind (schemas/telemetry.py).
+EventKind = Literal["fault", "failsafe", "low_battery", "link_lost", "link_restored", "landed", "info"]
 
 
 @dataclass(frozen=True)
@@ -59,13 +64,13 @@ class LinkReport:
     dropped: int  # messages that could not be sent meanwhile
 
 
-class Activity:
+class Activity(abc.ABC):
     """What the vehicle is doing; `tick` returns None while busy, else (ok, reason)."""
 
     mode: FlightMode = "hold"
 
-    def tick(self, sim: Sim, gust: tuple[float, float]) -> Result | None:
-        raise NotImplementedError
+    @abc.abstractmethod
+    def tick(self, sim: Sim, gust: tuple[float, float]) -> Result | None: ...
 
 
 class Fly(Activity):
@@ -204,7 +209,7 @@ class Sim:
             return
         self.out.append((topic, msgspec.structs.replace(msg, t=self.t)))
 
-    def event(self, kind: str, text: str) -> None:
+    def event(self, kind: EventKind, text: str) -> None:
         self.emit("vehicle/telemetry", VehicleEvent(kind=kind, text=text))
 
     def take(self) -> Out:
@@ -296,8 +301,20 @@ class Sim:
     def fly_tick(self, ux: float, uy: float, uz: float, gust: tuple[float, float]) -> None:
         b, p, w = self.body, self.profile, self.wind
         x0, y0 = b.px, b.py
-        integrate(b, ux, uy, uz, w.east, w.north, gust[0], gust[1], p.max_accel_mps2, p.max_speed_mps,
-                  p.climb_speed_mps * 1.5, DT)
+        integrate(
+            b,
+            ux,
+            uy,
+            uz,
+            w.east,
+            w.north,
+            gust[0],
+            gust[1],
+            p.max_accel_mps2,
+            p.max_speed_mps,
+            p.climb_speed_mps * 1.5,
+            DT,
+        )
         if b.pz < 0.0:  # the ground
             b.pz, b.vz = 0.0, max(b.vz, 0.0)
         moved = math.hypot(b.px - x0, b.py - y0)
@@ -315,8 +332,9 @@ class Sim:
             self.event("low_battery", f"battery {self.battery_pct:.1f} % <= {p.abort_pct:g} %")
         if self.battery_pct <= FAILSAFE_PCT and (not self.abort or self.link_takeover):
             self.event("failsafe", f"battery {self.battery_pct:.1f} % <= {FAILSAFE_PCT:g} %: landing here")
-            self.emergency_land(f"failsafe: battery {self.battery_pct:.1f} %, landed where it was",
-                                self.profile.climb_speed_mps)
+            self.emergency_land(
+                f"failsafe: battery {self.battery_pct:.1f} %, landed where it was", self.profile.climb_speed_mps
+            )
 
     def touch_down(self) -> None:
         b = self.body
@@ -351,8 +369,9 @@ class Sim:
             self.activity = Fly(ref, "rtl", lands=True)
             self.link_failsafe = f"return to {found.base}"
         else:
-            ref = Reference([(b.px, b.py, b.pz), (b.px, b.py, -LAND_BELOW_M)], [p.climb_speed_mps],
-                            p.max_accel_mps2 * 0.5)
+            ref = Reference(
+                [(b.px, b.py, b.pz), (b.px, b.py, -LAND_BELOW_M)], [p.climb_speed_mps], p.max_accel_mps2 * 0.5
+            )
             self.activity = Fly(ref, "failsafe", lands=True)
             self.link_failsafe = f"landing in place (no route to a base: {found})"
         self.abort = f"{LINK_ABORT}: failsafe {self.link_failsafe}"

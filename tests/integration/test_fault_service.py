@@ -40,8 +40,9 @@ def mesh() -> Iterator[str]:
     router = subprocess.Popen([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint])
     svc = None
     try:
-        svc = subprocess.Popen([sys.executable, "-m", "harpia.services.fault.service", "--endpoint", endpoint,
-                                "--max-seconds", "60"])
+        svc = subprocess.Popen(
+            [sys.executable, "-m", "harpia.services.fault.service", "--endpoint", endpoint, "--max-seconds", "60"]
+        )
         yield endpoint
     finally:
         if svc is not None:
@@ -52,8 +53,16 @@ def mesh() -> Iterator[str]:
 def plan(n: int, pct: float) -> list[PlanAction]:
     out, b = [], 100.0
     for i in range(n):
-        out.append(PlanAction(name="go_to_base" if i == n - 1 else "take_image", args=[f"r{i}"], start_s=0.0,
-                              duration_s=pct / 0.042, battery_before_pct=b, battery_after_pct=b - pct))
+        out.append(
+            PlanAction(
+                name="go_to_base" if i == n - 1 else "take_image",
+                args=[f"r{i}"],
+                start_s=0.0,
+                duration_s=pct / 0.042,
+                battery_before_pct=b,
+                battery_after_pct=b - pct,
+            )
+        )
         b -= pct
     return out
 
@@ -64,15 +73,31 @@ def test_decisions_over_zenoh(mesh: str) -> None:
         bus.subscribe(topic("fault/decision"))
         assert not bus.wait_for({"uav1/fault"}, timeout=20.0), "fault service did not come up"
         # The query first: it must wait for telemetry seq 100, which comes after it.
-        bus.publish(topic("fault/query"), FaultQuery(query_id=1, plan_id="p", next_index=1, remaining=acts[1:],
-                                                     battery_pct=83.2, telemetry_seq=100, t=200.0))
+        bus.publish(
+            topic("fault/query"),
+            FaultQuery(
+                query_id=1, plan_id="p", next_index=1, remaining=acts[1:], battery_pct=83.2, telemetry_seq=100, t=200.0
+            ),
+        )
         time.sleep(0.3)
         early = bus.recv(0.0)
         for i in range(101):  # the battery drains at twice the planned rate
-            bus.publish(topic("vehicle/telemetry"), Telemetry(lon=0, lat=0, alt_m=30, battery_pct=100 - 0.084 * 2 * i,
-                                                              mode="mission", t=2.0 * i, seq=i))
-        bus.publish(topic("fault/query"), FaultQuery(query_id=2, plan_id="other", next_index=0, remaining=plan(2, 5.0),
-                                                     battery_pct=83.2, telemetry_seq=100, t=200.0))
+            bus.publish(
+                topic("vehicle/telemetry"),
+                Telemetry(lon=0, lat=0, alt_m=30, battery_pct=100 - 0.084 * 2 * i, mode="mission", t=2.0 * i, seq=i),
+            )
+        bus.publish(
+            topic("fault/query"),
+            FaultQuery(
+                query_id=2,
+                plan_id="other",
+                next_index=0,
+                remaining=plan(2, 5.0),
+                battery_pct=83.2,
+                telemetry_seq=100,
+                t=200.0,
+            ),
+        )
         got: dict[int, FaultDecision] = {}
         deadline = time.monotonic() + 20.0
         while len(got) < 2 and time.monotonic() < deadline:

@@ -20,9 +20,25 @@ def test_mission_survives_a_long_link_loss(tmp_path: Path) -> None:
     faults = tmp_path / "link.json"
     faults.write_text(json.dumps({"name": "link loss", "faults": [{"kind": "link_loss", "t": 300, "duration_s": 120}]}))
     p = subprocess.run(
-        [sys.executable, "-m", "harpia", "run", "--map", "campus", "--mission", str(MISSIONS / "campus_6goals.json"),
-         "--faults", str(faults), "--out", str(tmp_path / "out"), "--json"],
-        capture_output=True, text=True, timeout=60, check=False,
+        [
+            sys.executable,
+            "-m",
+            "harpia",
+            "run",
+            "--map",
+            "campus",
+            "--mission",
+            str(MISSIONS / "campus_6goals.json"),
+            "--faults",
+            str(faults),
+            "--out",
+            str(tmp_path / "out"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert p.stdout, p.stderr[-2000:]
     s = json.loads(p.stdout)

@@ -17,7 +17,6 @@ from pathlib import Path
 import jsonschema
 import msgspec
 import pytest
-
 from harpia.replay.reader import read_recording
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,8 +53,20 @@ def two_runs(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, object]
     runs = []
     for i in range(2):
         out = tmp_path_factory.mktemp(f"run{i}")
-        p = harpia("run", "--map", "campus", "--mission", str(MISSIONS / "campus_2goals.json"),
-                   "--health", "0.7", "--seed", "3", "--out", str(out), "--json")
+        p = harpia(
+            "run",
+            "--map",
+            "campus",
+            "--mission",
+            str(MISSIONS / "campus_2goals.json"),
+            "--health",
+            "0.7",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--json",
+        )
         assert p.returncode == 0, p.stderr[-2000:]
         runs.append(json.loads(p.stdout))
     return runs
@@ -107,8 +118,16 @@ def test_bad_input_exits_2_in_one_line_before_anything_starts(tmp_path: Path, ar
 def test_an_infeasible_mission_is_reported_before_take_off(tmp_path: Path) -> None:
     mission = tmp_path / "far.json"
     # region_5 of the farm needs a 21 km survey: beyond one battery at any health
-    mission.write_text(json.dumps({"name": "far", "start": "base_1", "end": "base_1",
-                                   "goals": [{"action": "take_image", "region": "region_5"}]}))
+    mission.write_text(
+        json.dumps(
+            {
+                "name": "far",
+                "start": "base_1",
+                "end": "base_1",
+                "goals": [{"action": "take_image", "region": "region_5"}],
+            }
+        )
+    )
     p = harpia("run", "--map", "farm", "--mission", str(mission), "--out", str(tmp_path), "--json")
     assert p.returncode == 3, p.stderr[-1000:]
     s = json.loads(p.stdout)

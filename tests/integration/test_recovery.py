@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
 from harpia.replay.reader import read_recording
 from harpia.services.mesh.cli import ArgParser
 from harpia.services.mission.cli import add_run_args, execute
@@ -40,8 +39,19 @@ def test_a_killed_service_is_restarted_and_the_mission_completes(tmp_path: Path,
     ap = ArgParser(prog="test")
     add_run_args(ap, demo=False)
     args = ap.parse_args(
-        ["--map", "campus", "--mission", str(MISSION), "--health", "0.7", "--out", str(tmp_path),
-         "--timeout", "120", "--quiet"]
+        [
+            "--map",
+            "campus",
+            "--mission",
+            str(MISSION),
+            "--health",
+            "0.7",
+            "--out",
+            str(tmp_path),
+            "--timeout",
+            "120",
+            "--quiet",
+        ]
     )
     killed: list[int] = []
     s = execute(args, demo=False, on_started=_killer(name, 0.8, killed))

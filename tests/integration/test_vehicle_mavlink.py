@@ -43,8 +43,21 @@ def free_udp_port() -> int:
 
 
 def sim_args(port: int, key: bytes | None, speedup: float = 40.0, extra: tuple[str, ...] = ()) -> list[str]:
-    a = ["-m", "harpia.services.vehicle.cli", "--map", "farm", "--mavlink", f"udpout:127.0.0.1:{port}",
-         "--speedup", str(speedup), "--max-seconds", "60", "--seed", "1", *extra]
+    a = [
+        "-m",
+        "harpia.services.vehicle.cli",
+        "--map",
+        "farm",
+        "--mavlink",
+        f"udpout:127.0.0.1:{port}",
+        "--speedup",
+        str(speedup),
+        "--max-seconds",
+        "60",
+        "--seed",
+        "1",
+        *extra,
+    ]
     return a + (["--mavlink-key", key.hex()] if key else [])
 
 
@@ -56,8 +69,19 @@ def signed_sim(tmp_path: Path) -> Iterator[tuple[int, Path]]:
 
 
 def bridge_args(ep: str, port: int, key: bytes | None, *extra: str) -> list[str]:
-    a = ["-m", "harpia.services.vehicle.bridge", "--endpoint", ep, "--map", "farm", "--max-seconds", "60",
-         "--mavlink", f"udpin:127.0.0.1:{port}", *extra]
+    a = [
+        "-m",
+        "harpia.services.vehicle.bridge",
+        "--endpoint",
+        ep,
+        "--map",
+        "farm",
+        "--max-seconds",
+        "60",
+        "--mavlink",
+        f"udpin:127.0.0.1:{port}",
+        *extra,
+    ]
     return a + (["--mavlink-key", key.hex()] if key else [])
 
 
@@ -207,8 +231,9 @@ def upload_items(c: Any, items: list[tuple[int, float, float, float, tuple[float
         if m.get_type() == "MISSION_ACK":
             return int(m.type)
         cmd, lat, lon, alt, prm = items[m.seq]
-        c.mav.mission_item_int_send(1, 1, m.seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, *prm,
-                                    int(lat * 1e7), int(lon * 1e7), alt)
+        c.mav.mission_item_int_send(
+            1, 1, m.seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, *prm, int(lat * 1e7), int(lon * 1e7), alt
+        )
     raise AssertionError("upload did not end")
 
 
@@ -227,8 +252,10 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
             # a leg through the no-fly zone west of base_1 is refused
             zx, zy = fm.nfz["zone_p_1"].representative_point().coords[0]
             zlon, zlat = fm.to_wgs84(zx, zy)
-            bad = [(mav.MAV_CMD_NAV_WAYPOINT, lat1, lon1, 20.0, (0, 0, 0, 0)),
-                   (mav.MAV_CMD_NAV_WAYPOINT, zlat, zlon, 20.0, (0, 0, 0, 0))]
+            bad = [
+                (mav.MAV_CMD_NAV_WAYPOINT, lat1, lon1, 20.0, (0, 0, 0, 0)),
+                (mav.MAV_CMD_NAV_WAYPOINT, zlat, zlon, 20.0, (0, 0, 0, 0)),
+            ]
             assert upload_items(c, bad) == mav.MAV_MISSION_DENIED
             items = [
                 (mav.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 15.0, (0, 0, 0, 0)),

@@ -64,8 +64,23 @@ def mesh(tmp_path: Path) -> Iterator[tuple[str, Path]]:
 
 
 def vehicle_args(ep: str, *extra: str) -> list[str]:
-    return ["-m", "harpia.services.vehicle.service", "--endpoint", ep, "--map", "farm", "--max-seconds", "60",
-            "--seed", "3", "--wind-mean", "2", "--wind-gust", "0.5", *extra]
+    return [
+        "-m",
+        "harpia.services.vehicle.service",
+        "--endpoint",
+        ep,
+        "--map",
+        "farm",
+        "--max-seconds",
+        "60",
+        "--seed",
+        "3",
+        "--wind-mean",
+        "2",
+        "--wind-gust",
+        "0.5",
+        *extra,
+    ]
 
 
 def subscribed(bus: ZenohBus) -> ZenohBus:

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import msgspec
 import pytest
-
 from harpia.replay.check import SERVICES, check_service, run_check
 from harpia.replay.reader import read_recording
 
@@ -62,5 +61,5 @@ def test_a_tampered_recording_fails_the_check() -> None:
     i = next(i for i, m in enumerate(rec.messages) if m.topic == "fault/decision")
     victim = rec.messages[i]
     rec.messages[i] = dataclasses.replace(victim, payload=victim.payload.replace(b'"continue"', b'"replan"', 1))
-    n, diff = check_service(rec, "fault", argv["fault"], "uav1")
+    _n, diff = check_service(rec, "fault", argv["fault"], "uav1")
     assert diff is not None and diff.topic == "fault/decision" and diff.field == "$.decision"

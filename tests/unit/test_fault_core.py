@@ -21,8 +21,16 @@ def legs(n: int, pct: float, start: float = 100.0, rate: float = RATE, base_ever
     for i in range(n):
         name = "go_to_base" if i == n - 1 or (base_every and (i + 1) % base_every == 0) else "take_image"
         c = pct
-        out.append(PlanAction(name=name, args=[f"r{i}"], start_s=0.0, duration_s=c / rate,
-                              battery_before_pct=b, battery_after_pct=b - c))
+        out.append(
+            PlanAction(
+                name=name,
+                args=[f"r{i}"],
+                start_s=0.0,
+                duration_s=c / rate,
+                battery_before_pct=b,
+                battery_after_pct=b - c,
+            )
+        )
         b -= c
     return out
 
@@ -37,8 +45,15 @@ class Drone:
         self.tel(airborne=False)
 
     def tel(self, airborne: bool = True) -> None:
-        m = Telemetry(lon=0.0, lat=0.0, alt_m=30.0, battery_pct=max(self.soc, 0.0), t=self.t, seq=self.seq,
-                      mode="mission" if airborne else "landed")
+        m = Telemetry(
+            lon=0.0,
+            lat=0.0,
+            alt_m=30.0,
+            battery_pct=max(self.soc, 0.0),
+            t=self.t,
+            seq=self.seq,
+            mode="mission" if airborne else "landed",
+        )
         self.st, out = self.step(self.st, "vehicle/telemetry", m, self.t)
         assert out == []
         self.seq += 1
@@ -51,11 +66,20 @@ class Drone:
         if a.name == "go_to_base":  # the mission lands at the base
             self.tel(airborne=False)
 
-    def ask(self, plan_id: str, plan: list[PlanAction], i: int, rate: float = RATE,
-            nearest: float = 3.0) -> FaultDecision:
-        q = FaultQuery(query_id=self.qid, plan_id=plan_id, next_index=i, remaining=plan[i:],
-                       battery_pct=max(self.soc, 0.0), telemetry_seq=self.seq - 1, planned_discharge_pct_s=rate,
-                       nearest_base_battery_pct=nearest, t=self.t)
+    def ask(
+        self, plan_id: str, plan: list[PlanAction], i: int, rate: float = RATE, nearest: float = 3.0
+    ) -> FaultDecision:
+        q = FaultQuery(
+            query_id=self.qid,
+            plan_id=plan_id,
+            next_index=i,
+            remaining=plan[i:],
+            battery_pct=max(self.soc, 0.0),
+            telemetry_seq=self.seq - 1,
+            planned_discharge_pct_s=rate,
+            nearest_base_battery_pct=nearest,
+            t=self.t,
+        )
         self.qid += 1
         self.st, out = self.step(self.st, "fault/query", q, self.t)
         assert len(out) == 1 and out[0][0] == "fault/decision"
@@ -64,8 +88,22 @@ class Drone:
         return d
 
 
-@pytest.mark.parametrize(("pct", "p"), [(0.0, 0.0), (4.9, 0.0), (5.0, 0.2), (14.99, 0.2), (15.0, 0.5), (29.9, 0.5),
-                                        (30.0, 0.75), (59.9, 0.75), (60.0, 0.85), (80.0, 0.95), (100.0, 0.95)])
+@pytest.mark.parametrize(
+    ("pct", "p"),
+    [
+        (0.0, 0.0),
+        (4.9, 0.0),
+        (5.0, 0.2),
+        (14.99, 0.2),
+        (15.0, 0.5),
+        (29.9, 0.5),
+        (30.0, 0.75),
+        (59.9, 0.75),
+        (60.0, 0.85),
+        (80.0, 0.95),
+        (100.0, 0.95),
+    ],
+)
 def test_table2_at_its_boundaries(pct: float, p: float) -> None:
     assert table2(pct) == p
 
@@ -120,16 +158,48 @@ def test_no_replan_storm_after_replan_with_the_estimate() -> None:
     new: list[PlanAction] = []
     for k in range(4):
         if b - per < 25:
-            new.append(PlanAction(name="go_to_base", args=[f"q{k}"], start_s=0, duration_s=per / est,
-                                  battery_before_pct=b, battery_after_pct=b - per))
-            new.append(PlanAction(name="recharge_battery", args=["base"], start_s=0, duration_s=40,
-                                  battery_before_pct=b - per, battery_after_pct=100.0))
+            new.append(
+                PlanAction(
+                    name="go_to_base",
+                    args=[f"q{k}"],
+                    start_s=0,
+                    duration_s=per / est,
+                    battery_before_pct=b,
+                    battery_after_pct=b - per,
+                )
+            )
+            new.append(
+                PlanAction(
+                    name="recharge_battery",
+                    args=["base"],
+                    start_s=0,
+                    duration_s=40,
+                    battery_before_pct=b - per,
+                    battery_after_pct=100.0,
+                )
+            )
             b = 100.0
-        new.append(PlanAction(name="take_image", args=[f"n{k}"], start_s=0, duration_s=per / est,
-                              battery_before_pct=b, battery_after_pct=b - per))
+        new.append(
+            PlanAction(
+                name="take_image",
+                args=[f"n{k}"],
+                start_s=0,
+                duration_s=per / est,
+                battery_before_pct=b,
+                battery_after_pct=b - per,
+            )
+        )
         b -= per
-    new.append(PlanAction(name="go_to_base", args=["end"], start_s=0, duration_s=per / est,
-                          battery_before_pct=b, battery_after_pct=b - per))
+    new.append(
+        PlanAction(
+            name="go_to_base",
+            args=["end"],
+            start_s=0,
+            duration_s=per / est,
+            battery_before_pct=b,
+            battery_after_pct=b - per,
+        )
+    )
     for j, a in enumerate(new):
         dec = d.ask("p2", new, j, rate=est)
         assert dec.decision == "continue", (j, dec)
@@ -166,8 +236,17 @@ def test_on_the_ground_a_recharge_continues_even_when_low() -> None:
     d = Drone(1.0)
     d.soc = 8.0
     d.tel(airborne=False)
-    plan = [PlanAction(name="recharge_battery", args=["b"], start_s=0, duration_s=50, battery_before_pct=8.0,
-                       battery_after_pct=100.0), *legs(2, 20.0)]
+    plan = [
+        PlanAction(
+            name="recharge_battery",
+            args=["b"],
+            start_s=0,
+            duration_s=50,
+            battery_before_pct=8.0,
+            battery_after_pct=100.0,
+        ),
+        *legs(2, 20.0),
+    ]
     assert d.ask("p1", plan, 0).decision == "continue"
 
 
@@ -185,9 +264,18 @@ def test_probabilities_are_monotone_in_battery() -> None:
 
 def test_recharge_in_the_plan_resets_the_battery() -> None:
     plan = legs(3, 30.0)
-    plan = [*plan[:2], PlanAction(name="recharge_battery", args=["b"], start_s=0, duration_s=50,
-                                  battery_before_pct=40.0, battery_after_pct=100.0),
-            *legs(3, 25.0, start=100.0)]
+    plan = [
+        *plan[:2],
+        PlanAction(
+            name="recharge_battery",
+            args=["b"],
+            start_s=0,
+            duration_s=50,
+            battery_before_pct=40.0,
+            battery_after_pct=100.0,
+        ),
+        *legs(3, 25.0, start=100.0),
+    ]
     net = PlanNetwork("p", 0, plan, RATE, NetParams())
     with_recharge = net.query(0, 100.0, ratio_prior(1.0, 0.03), 5.0, True).p_plan
     assert with_recharge > 0.99
@@ -199,8 +287,15 @@ def test_query_waits_for_its_telemetry_and_does_not_depend_on_interleaving() -> 
     def tel(i: int) -> Telemetry:
         return Telemetry(lon=0, lat=0, alt_m=30, battery_pct=100.0 - 0.084 * 2 * i, t=2.0 * i, seq=i, mode="mission")
 
-    q = FaultQuery(query_id=7, plan_id="p", next_index=1, remaining=plan[1:], battery_pct=100 - 0.084 * 2 * 60,
-                   telemetry_seq=60, t=120.0)
+    q = FaultQuery(
+        query_id=7,
+        plan_id="p",
+        next_index=1,
+        remaining=plan[1:],
+        battery_pct=100 - 0.084 * 2 * 60,
+        telemetry_seq=60,
+        t=120.0,
+    )
     step, st = make_core()
     a: FaultState = st
     for i in range(60):
@@ -220,14 +315,26 @@ def test_query_waits_for_its_telemetry_and_does_not_depend_on_interleaving() -> 
     second = out2[0][1]
     assert isinstance(first, FaultDecision) and isinstance(second, FaultDecision)
     assert (first.decision, first.p_plan, first.discharge_pct_s_est) == (
-        second.decision, second.p_plan, second.discharge_pct_s_est)
+        second.decision,
+        second.p_plan,
+        second.discharge_pct_s_est,
+    )
     assert first.decision == "replan"
 
 
 def test_network_matches_pgmpy() -> None:
-    plan = [*legs(3, 12.0, base_every=2)[:2],
-            PlanAction(name="recharge_battery", args=["b"], start_s=0, duration_s=50, battery_before_pct=76.0,
-                       battery_after_pct=100.0), *legs(3, 25.0)]
+    plan = [
+        *legs(3, 12.0, base_every=2)[:2],
+        PlanAction(
+            name="recharge_battery",
+            args=["b"],
+            start_s=0,
+            duration_s=50,
+            battery_before_pct=76.0,
+            battery_after_pct=100.0,
+        ),
+        *legs(3, 25.0),
+    ]
     net = PlanNetwork("p", 0, plan, RATE, NetParams())
     for off, batt, mu in ((0, 60.0, 1.6), (1, 35.0, 1.2), (3, 80.0, 1.0)):
         prior = ratio_prior(mu, 0.1)
@@ -253,11 +360,25 @@ def test_a_planner_that_ignores_the_estimate_gets_one_replan_not_a_storm() -> No
     # The new plan still assumes the nominal rate: to the base first (safe), then too much.
     d = _replanned_drone()
     b = d.soc
-    p2 = [PlanAction(name="go_to_base", args=["home"], start_s=0, duration_s=9.0 / RATE, battery_before_pct=b,
-                     battery_after_pct=b - 9.0),
-          PlanAction(name="recharge_battery", args=["base"], start_s=0, duration_s=40,
-                     battery_before_pct=b - 9.0, battery_after_pct=100.0),
-          *legs(7, 9.0)]
+    p2 = [
+        PlanAction(
+            name="go_to_base",
+            args=["home"],
+            start_s=0,
+            duration_s=9.0 / RATE,
+            battery_before_pct=b,
+            battery_after_pct=b - 9.0,
+        ),
+        PlanAction(
+            name="recharge_battery",
+            args=["base"],
+            start_s=0,
+            duration_s=40,
+            battery_before_pct=b - 9.0,
+            battery_after_pct=100.0,
+        ),
+        *legs(7, 9.0),
+    ]
     again = d.ask("p2", p2, 0)
     assert again.decision == "continue" and "just made with this estimate" in again.reason
     assert again.p_plan < 0.5

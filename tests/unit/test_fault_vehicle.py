@@ -9,8 +9,10 @@ from harpia.services.vehicle.wind import WindConfig
 WIND = WindConfig(mean_mps=3.0, dir_deg=45.0, gust_mps=1.0)
 
 
-@pytest.mark.parametrize(("map_name", "goals", "health"), [("campus", 6, 1.0), ("campus", 6, 0.5),
-                                                           ("farm", 4, 0.7), ("campus_field", 6, 0.3)])
+@pytest.mark.parametrize(
+    ("map_name", "goals", "health"),
+    [("campus", 6, 1.0), ("campus", 6, 0.5), ("farm", 4, 0.7), ("campus_field", 6, 0.3)],
+)
 def test_missions_land_with_the_reserve(map_name: str, goals: int, health: float) -> None:
     r = fly(map_name, health, 1, WIND, goals)
     replans = [d for d in r.decisions if d.decision == "replan"]

@@ -17,7 +17,9 @@ from harpia.schemas.missionfile import load_mission, parse_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures"
-MISSION_SCHEMA = json.loads((Path(__file__).parent.parent / "fixtures" / "contracts" / "mission.schema.json").read_text())
+MISSION_SCHEMA = json.loads(
+    (Path(__file__).parent.parent / "fixtures" / "contracts" / "mission.schema.json").read_text()
+)
 MISSIONS = sorted((FIXTURES / "missions").glob("*.json")) + sorted((ROOT / "maps").glob("*mission*.json"))
 
 

@@ -362,9 +362,24 @@ def test_goals_beyond_the_battery_are_dropped_and_the_rest_flown() -> None:
     _start(d, goals)
     plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]), ("take_image", ["region_1"]))
     q = _only(d.feed("planning/plan", plan), FaultQuery)
-    out = d.feed("fault/decision", FaultDecision(query_id=q.query_id, plan_id="P1", next_index=0, decision="replan", reason="x", p_next=0.6, p_plan=0.1, battery_pct=100.0, discharge_pct_s_est=0.14))
+    out = d.feed(
+        "fault/decision",
+        FaultDecision(
+            query_id=q.query_id,
+            plan_id="P1",
+            next_index=0,
+            decision="replan",
+            reason="x",
+            p_next=0.6,
+            p_plan=0.1,
+            battery_pct=100.0,
+            discharge_pct_s_est=0.14,
+        ),
+    )
     prob = _only(out, PlanningProblem)
-    bad = PlanFailure(problem_id=prob.problem_id, kind="infeasible", reason="region_5: take_image needs 130 %", goals=[goals[1]])
+    bad = PlanFailure(
+        problem_id=prob.problem_id, kind="infeasible", reason="region_5: take_image needs 130 %", goals=[goals[1]]
+    )
     prob2 = _only(d.feed("planning/plan", bad), PlanningProblem)
     assert [g.region for g in prob2.mission.goals] == ["region_1"] and prob2.discharge_pct_s == pytest.approx(0.14)
     home = _plan("P3", prob2.problem_id, ("go_to_base", ["base_1", "base_1"]))

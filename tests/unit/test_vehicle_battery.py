@@ -116,5 +116,9 @@ def test_tracking_stays_within_centimetres_of_the_route_in_still_air() -> None:
         reason, act = plan(sim, FlyRoute(cmd_id=4, waypoints=back, speed_mps=speed))
         assert not reason and act is not None
         sim.start(act)
-        while sim.tick() is None:
-            pass
+        back_res = None
+        for _ in range(20_000):  # bounded: the way back is as long as the way out
+            back_res = sim.tick()
+            if back_res is not None:
+                break
+        assert back_res == (True, "")

@@ -105,8 +105,12 @@ def campus_to_spot() -> list[Any]:
     r = plan(collision_model(CAMPUS), (x, y), SPOT)
     assert isinstance(r, Route)
     wps = [geo(CAMPUS, px, py) for px, py in r.points[1:]]
-    return [Arm(cmd_id=1), Takeoff(cmd_id=2, alt_m=30.0), FlyRoute(cmd_id=3, waypoints=wps, speed_mps=5.0),
-            Hold(cmd_id=4, duration_s=300.0)]
+    return [
+        Arm(cmd_id=1),
+        Takeoff(cmd_id=2, alt_m=30.0),
+        FlyRoute(cmd_id=3, waypoints=wps, speed_mps=5.0),
+        Hold(cmd_id=4, duration_s=300.0),
+    ]
 
 
 def failsafe_run(duration_s: float, seed_wind: bool = False) -> tuple[list[Any], VehicleState, float]:
@@ -128,9 +132,14 @@ def test_long_loss_returns_to_the_nearest_base_by_a_clear_route() -> None:
     assert st.sim.at_base() == "base_1" and not st.sim.airborne
     assert st.sim.violations == 0 and not [m for m in msgs(out) if isinstance(m, GeofenceViolation)]
     # what the mission manager gets when the link comes back, in this order
-    after = msgs(out)[[m.t for m in msgs(out)].index(t0 + 250.0):]
-    assert [type(m).__name__ for m in after] == ["VehicleEvent", "VehicleEvent", "Telemetry", "Telemetry",
-                                                 "CommandDone"]
+    after = msgs(out)[[m.t for m in msgs(out)].index(t0 + 250.0) :]
+    assert [type(m).__name__ for m in after] == [
+        "VehicleEvent",
+        "VehicleEvent",
+        "Telemetry",
+        "Telemetry",
+        "CommandDone",
+    ]
     assert after[0].kind == "link_restored" and after[1].kind == "failsafe" and "base_1" in after[1].text
     assert after[2].at_base == "base_1" and after[2].mode == "landed"
     assert not [m for m in msgs(out) if t0 < m.t < t0 + 250.0]  # silence while the link was down
@@ -162,8 +171,11 @@ def test_no_route_lands_in_place(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_on_the_ground_nothing_is_aborted() -> None:
-    cmds = [Arm(cmd_id=1), Takeoff(cmd_id=2, alt_m=10.0), FlyRoute(cmd_id=3, waypoints=[geo(FARM, *FARM.bases[
-        "base_1"])], speed_mps=3.0)]
+    cmds = [
+        Arm(cmd_id=1),
+        Takeoff(cmd_id=2, alt_m=10.0),
+        FlyRoute(cmd_id=3, waypoints=[geo(FARM, *FARM.bases["base_1"])], speed_mps=3.0),
+    ]
     from harpia.schemas.vehicle import Land
 
     out, st = run(FARM, [LinkLoss(t=60.0, duration_s=30.0)], [*cmds, Land(cmd_id=4), Recharge(cmd_id=5)])

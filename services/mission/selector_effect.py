@@ -1,0 +1,107 @@
+"""`python -m harpia.services.mission.selector_effect`: the mission-level effect of the KNN
+selector (`auto`) against always using one path planner.
+
+The same missions (the Table 3 campus and farm scenarios at health 1.0 and 0.5, 4 and 6 goals,
+two seeds) are flown end to end with each `--path-planner`; per planner: missions completed,
+distance flown, path planning's wall time over all routes, and both as ratios to visgraph (the
+exact optimum). Writes docs/bench/selector_missions.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from typing import Any
+
+from harpia.services.mesh.cli import ArgParser
+from harpia.services.mission.table3 import Scenario, feasible_regions, mission_for
+
+PLANNERS = ("visgraph", "auto", "rrt", "hga", "pfp")
+
+
+def fly(sc: Scenario, seed: int, planner: str, out_dir: str) -> dict[str, Any]:
+    from harpia.services.mission.cli import add_run_args, execute
+
+    mission = mission_for(sc, seed, feasible_regions(sc.map))
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        json.dump(mission, f)
+        path = f.name
+    try:
+        ap = ArgParser(prog="selector_effect")
+        add_run_args(ap, demo=False)
+        args = ap.parse_args(
+            [
+                "--map",
+                sc.map,
+                "--mission",
+                path,
+                "--health",
+                str(sc.health / 100),
+                "--seed",
+                str(seed),
+                "--path-planner",
+                planner,
+                "--out",
+                out_dir,
+                "--quiet",
+            ]
+        )
+        return execute(args, demo=False)
+    finally:
+        os.unlink(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="selector_effect")
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--out", default="docs/bench/selector_missions.md")
+    args = ap.parse_args(argv)
+    scenarios = [Scenario(h, m, g) for m in ("campus", "farm") for h in (100, 50) for g in (4, 6)]
+    t0 = time.monotonic()
+    rows: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as runs:
+        for planner in PLANNERS:
+            acc = {"missions": 0.0, "completed": 0.0, "distance_km": 0.0, "path_s": 0.0, "routes": 0.0}
+            for sc in scenarios:
+                for seed in range(args.seeds):
+                    r = fly(sc, seed, planner, runs)
+                    acc["missions"] += 1
+                    acc["completed"] += r["status"] == "completed"
+                    acc["distance_km"] += r["distance_m"] / 1000
+                    acc["path_s"] += r["path_time_s"]
+                    acc["routes"] += sum(r["path_planners"].values())
+                    print(f"{planner:8} {sc.map} h{sc.health} g{sc.goals} s{seed}: {r['status']}", file=sys.stderr)
+            rows[planner] = acc
+    base = rows["visgraph"]
+    lines = [
+        "# Path-planner selection at mission level",
+        "",
+        f"Command: `python -m harpia.services.mission.selector_effect --seeds {args.seeds}` "
+        f"({time.monotonic() - t0:.0f} s wall). The same {len(scenarios) * args.seeds} missions (campus and farm, "
+        "health 1.0 and 0.5, 4 and 6 take_image goals) flown end to end with each planner "
+        "for every route.",
+        "",
+        "| planner | missions | completed | routes | distance flown (km) | vs visgraph "
+        "| path planning (s) | vs visgraph |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for p, a in rows.items():
+        lines.append(
+            f"| {p} | {a['missions']:.0f} | {a['completed']:.0f} | {a['routes']:.0f} | {a['distance_km']:.2f} | "
+            f"{a['distance_km'] / base['distance_km']:.4f} | {a['path_s']:.2f} | "
+            f"{a['path_s'] / max(base['path_s'], 1e-9):.1f}x |"
+        )
+    lines.append("")
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        f.write("\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

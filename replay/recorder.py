@@ -335,4 +335,6 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-recorder") -> in
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from harpia.services.mesh.shell import exit_fast
+
+    exit_fast(main())

@@ -6,7 +6,6 @@ shell only times each decision (wall_decision_time_s, excluded from replay compa
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -44,4 +43,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from harpia.services.mesh.shell import exit_fast
+
+    exit_fast(main())

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 from harpia.services.goals.core import make_core
@@ -20,4 +19,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from harpia.services.mesh.shell import exit_fast
+
+    exit_fast(main())

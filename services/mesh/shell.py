@@ -8,9 +8,10 @@ these options and hands it to `serve`, which opens the Zenoh session, runs the l
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from harpia.schemas.drone import DroneProfile, load_profile
 from harpia.schemas.errors import HarpiaError
@@ -103,3 +104,12 @@ def serve(
         print(f"harpia-{name}: error: {e}", file=sys.stderr)
         return e.exit_code
     return 0
+
+
+def exit_fast(code: int) -> NoReturn:
+    """End a service process once its session is closed and its files are finished, without the
+    interpreter's teardown: with unified-planning or pgmpy loaded that teardown alone takes 1–3 s
+    on this machine, past the launcher's 2 s stop deadline (it then SIGKILLs the process)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -5,7 +5,6 @@ Answers `paths/request` (route, coverage and distance-table requests) on `paths/
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 from harpia.services.mesh.runner import StepFn
@@ -23,4 +22,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from harpia.services.mesh.shell import exit_fast
+
+    exit_fast(main())

@@ -8,7 +8,6 @@ geofence violations, events). The core (core.py) is pure; this shell only wires 
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -67,4 +66,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from harpia.services.mesh.shell import exit_fast
+
+    exit_fast(main())

@@ -9,7 +9,6 @@ completion at once) and the MAVLink vehicle (mavsim.py: ticks paced by the wall 
 from __future__ import annotations
 
 import abc
-
 import math
 import random
 from collections.abc import Callable

@@ -17,6 +17,8 @@ BENCHES: dict[str, tuple[str, str]] = {
     "vehicle": ("harpia.services.vehicle.bench", "simulator speed, MAVLink upload, telemetry rate"),
     "mesh": ("harpia.deploy.bench", "bus round trip vs raw Zenoh, start-up time"),
     "recorder": ("harpia.replay.bench", "MCAP recorder throughput"),
+    "fleet": ("harpia.services.mission.fleet", "several drones on one mesh: the load test"),
+    "selector": ("harpia.services.mission.selector_effect", "path-planner selector at mission level"),
 }
 
 

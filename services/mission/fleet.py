@@ -238,7 +238,13 @@ def observe(endpoint: str, out: str, lease_ms: int = 0) -> int:
     write them as JSON lines at SIGTERM. The callback only appends: the time is taken on Zenoh's
     thread as the sample arrives, not when some loop gets to it."""
     import zenoh
-    from harpia.services.mesh.zenoh_bus import LIVELINESS_PREFIX, make_config, open_session
+    from harpia.services.mesh.zenoh_bus import (
+        LIVELINESS_PREFIX,
+        close_session,
+        make_config,
+        open_session,
+        undeclare,
+    )
 
     got: list[tuple[float, str, bytes]] = []
     stop = threading.Event()
@@ -255,11 +261,11 @@ def observe(endpoint: str, out: str, lease_ms: int = 0) -> int:
         token = session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/fleet-observer/observer")
         print("ready", flush=True)
         stop.wait()
-        token.undeclare()
+        undeclare(token)
         for s in subs:
-            s.undeclare()
+            undeclare(s)
     finally:
-        session.close()
+        close_session(session)
     with open(out, "w") as f:
         for t, key, payload in list(got):
             f.write(json.dumps({"t": t, "key": key, "p": payload.decode("utf-8", "replace")}) + "\n")
@@ -678,7 +684,9 @@ def _fly(
     for uav, i in by_uav.items():
         d = missions[i]
         starts[uav] = MissionStart(
-            mission=parse_mission(d.mission, resolve_map(d.map), profile, uav), engine=engine, uav=uav
+            mission=parse_mission(d.mission, resolve_map(d.map), profile, uav),
+            engine=engine,  # type: ignore[arg-type]  # one of the CLI's --engine choices
+            uav=uav,
         )
     extra = {"transport/link/tx/lease": lease_ms} if lease_ms else None
     conf = make_config("client", [endpoint], extra=extra)

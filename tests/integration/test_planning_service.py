@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 
@@ -12,42 +9,21 @@ import msgspec
 import pytest
 from harpia.schemas.planning import Plan, PlanFailure
 from harpia.schemas.topics import decode, topic
+from harpia.services.mesh.testing import router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.planning.synthetic import generated_problem
 
 pytestmark = pytest.mark.integration
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def stop(p: subprocess.Popen[bytes]) -> None:
-    if p.poll() is None:
-        p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
-
-
 @pytest.fixture
 def mesh() -> Iterator[str]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "harpia.deploy.router", "--listen", endpoint])
-    svc = None
-    try:
-        svc = subprocess.Popen(
-            [sys.executable, "-m", "harpia.services.planning.service", "--endpoint", endpoint, "--max-seconds", "60"]
-        )
-        yield endpoint
-    finally:
-        if svc is not None:
-            stop(svc)
-        stop(router)
+    # A real router and the service as real processes on a free loopback port, both stopped after.
+    with (
+        router() as ep,
+        service_process(["-m", "harpia.services.planning.service", "--endpoint", ep, "--max-seconds", "60"]),
+    ):
+        yield ep
 
 
 def test_problem_in_plan_out_and_same_replan_flagged(mesh: str) -> None:

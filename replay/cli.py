@@ -100,12 +100,18 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
     ap.add_argument("file", help="an MCAP recording")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ap.add_argument("--check", action="store_true", help="re-run every service core on its recorded inputs")
+    ap.add_argument("--plot", default="", metavar="OUT.png", help="draw map, routes, track and battery")
     args = ap.parse_args(argv)
 
     def body() -> int:
         rec = read_recording(args.file)  # bad file: InputError -> exit 2, one line
         if args.check:
             return run_check(args.file, prog)
+        if args.plot:
+            from harpia.replay.plot import plot
+
+            print(f"wrote {plot(rec, args.plot)}")
+            return 0
         s = summary(rec)
         if args.json:
             print_json(s)

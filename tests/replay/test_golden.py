@@ -63,3 +63,11 @@ def test_a_tampered_recording_fails_the_check() -> None:
     rec.messages[i] = dataclasses.replace(victim, payload=victim.payload.replace(b'"continue"', b'"replan"', 1))
     _n, diff = check_service(rec, "fault", argv["fault"], "uav1")
     assert diff is not None and diff.topic == "fault/decision" and diff.field == "$.decision"
+
+
+def test_plot_draws_a_golden_mission(tmp_path: Path) -> None:
+    from harpia.replay.plot import plot
+
+    out = plot(read_recording(GOLDEN[0].parent / "campus_6goals_h0.5.mcap"), str(tmp_path / "m.png"))
+    data = Path(out).read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000

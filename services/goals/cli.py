@@ -12,7 +12,8 @@ import time
 import msgspec
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove
-from harpia.schemas.topics import decode, split_key, topic
+from harpia.schemas.topics import topic
+from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
 from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT
 
@@ -40,18 +41,7 @@ def _run(a: argparse.Namespace) -> int:
         bus.subscribe(topic("goals/accepted"))
         time.sleep(0.05)
         bus.publish(topic("goals/request"), msg)
-        deadline = time.monotonic() + a.timeout
-        while time.monotonic() < deadline:
-            env = bus.recv(0.1)
-            if env is None:
-                continue
-            r = split_key(env.key)
-            if r is None:
-                continue
-            try:
-                ack = decode(r[1], env.payload)
-            except msgspec.MsgspecError:
-                continue
+        for ack in receive_until(bus, a.timeout):
             if isinstance(ack, GoalAck):
                 if a.json:
                     print_json(msgspec.to_builtins(ack))

@@ -7,6 +7,8 @@ loop: processing is single-threaded and in arrival order, which keeps cores dete
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -55,3 +57,17 @@ def decode_envelope(env: Envelope) -> tuple[Topic, Any]:
         return t, reg.decode(t, env.payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as e:
         raise DecodeFailure(f"{env.key}: {e}") from None
+
+
+def receive_until(bus: Bus, timeout: float, poll: float = 0.1) -> Iterator[Any]:
+    """Decoded registry messages from the bus until `timeout` seconds pass (for command-line
+    clients waiting for an answer); keys outside the registry and malformed payloads are skipped."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        env = bus.recv(poll)
+        if env is None:
+            continue
+        try:
+            yield decode_envelope(env)[1]
+        except DecodeFailure:
+            continue

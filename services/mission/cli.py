@@ -27,7 +27,8 @@ from harpia.schemas.geo import resolve_map
 from harpia.schemas.goals import GoalAck, MissionSpec, MissionStart
 from harpia.schemas.mission import MissionStatus, MissionSummary
 from harpia.schemas.missionfile import load_mission, parse_mission
-from harpia.schemas.topics import decode, split_key, topic
+from harpia.schemas.topics import topic
+from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
 
 DEMO_MISSION = "demo_mission.json"
@@ -219,19 +220,8 @@ def _operator_bus(args: argparse.Namespace, endpoint: str) -> Any:
 
 
 def _wait(bus: Any, timeout: float, say: Any) -> MissionSummary | None:
-    deadline = time.monotonic() + timeout
     last = ""
-    while time.monotonic() < deadline:
-        env = bus.recv(0.2)
-        if env is None:
-            continue
-        r = split_key(env.key)
-        if r is None:
-            continue
-        try:
-            msg = decode(r[1], env.payload)
-        except msgspec.MsgspecError:
-            continue
+    for msg in receive_until(bus, timeout, poll=0.2):
         if isinstance(msg, MissionSummary):
             return msg
         if isinstance(msg, GoalAck) and not msg.accepted:

@@ -31,7 +31,7 @@ from harpia.schemas.mission import (
     PlannerCount,
 )
 from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
-from harpia.schemas.planning import DroneState, Plan, PlanFailure, PlanningProblem
+from harpia.schemas.planning import DroneState, Plan, PlanAction, PlanFailure, PlanningProblem
 from harpia.schemas.telemetry import GeofenceViolation, Telemetry, VehicleEvent
 from harpia.schemas.vehicle import (
     Arm,
@@ -315,9 +315,16 @@ def _next_action(s: MissionState, now: float, out: Out) -> None:
     if s.ping >= 0 or s.tel is None:
         s.phase = "ready"  # the ping's answer is not in yet: its arrival resumes us
         return
+    _ask_fault(s, list(s.plan.actions[s.index :]), "fault", out)
+
+
+def _ask_fault(s: MissionState, remaining: list[PlanAction], phase: str, out: Out) -> None:
+    """Ask fault detection about `remaining` from the battery observed now. Mid-route (phase
+    "fault-mid") the nearest base is measured from the drone's position, not the leg's origin."""
+    assert s.plan is not None and s.problem is not None and s.tel is not None
     qid = _next_id(s)
     s.expect_query = qid
-    s.phase = "fault"
+    s.phase = phase
     out.append(
         (
             "fault/query",
@@ -325,14 +332,14 @@ def _next_action(s: MissionState, now: float, out: Out) -> None:
                 query_id=qid,
                 plan_id=s.plan.plan_id,
                 next_index=s.index,
-                remaining=list(s.plan.actions[s.index :]),
+                remaining=remaining,
                 battery_pct=s.tel.battery_pct,
                 telemetry_seq=s.tel.seq,
                 planned_discharge_pct_s=s.problem.discharge_pct_s,
                 reserve_pct=s.profile.reserve_pct,
                 abort_pct=s.profile.abort_pct,
                 base_margin_pct=s.profile.base_margin_pct,
-                nearest_base_battery_pct=_nearest_base(s)[1],
+                nearest_base_battery_pct=_nearest_base(s, from_here=phase == "fault-mid")[1],
             ),
         )
     )
@@ -376,27 +383,7 @@ def _mid_leg_query(s: MissionState, out: Out) -> None:
     rest = msgspec.structs.replace(
         a, duration_s=a.duration_s * left, battery_before_pct=a.battery_after_pct + used * left
     )
-    qid = _next_id(s)
-    s.expect_query = qid
-    s.phase = "fault-mid"
-    out.append(
-        (
-            "fault/query",
-            FaultQuery(
-                query_id=qid,
-                plan_id=s.plan.plan_id,
-                next_index=s.index,
-                remaining=[rest, *s.plan.actions[s.index + 1 :]],
-                battery_pct=s.tel.battery_pct,
-                telemetry_seq=s.tel.seq,
-                planned_discharge_pct_s=s.problem.discharge_pct_s,
-                reserve_pct=s.profile.reserve_pct,
-                abort_pct=s.profile.abort_pct,
-                base_margin_pct=s.profile.base_margin_pct,
-                nearest_base_battery_pct=_nearest_base(s, from_here=True)[1],
-            ),
-        )
-    )
+    _ask_fault(s, [rest, *s.plan.actions[s.index + 1 :]], "fault-mid", out)
 
 
 def _on_mid_decision(s: MissionState, d: FaultDecision, out: Out) -> None:

@@ -65,6 +65,12 @@ def _only(out: list[tuple[str, Any]], tp: type) -> Any:
     return got[0]
 
 
+def _decision(q: FaultQuery, decision: str, **kw: Any) -> FaultDecision:
+    """Fault detection's answer to `q` (ids from the query; probabilities and battery given)."""
+    kw.setdefault("reason", "")
+    return FaultDecision(query_id=q.query_id, plan_id=q.plan_id, next_index=q.next_index, decision=decision, **kw)
+
+
 def _start(d: Driver, goals: list[Goal], events: list[GoalEvent] | None = None) -> None:
     out = d.feed("planning/problem", _problem(goals, events))
     ping = _only(out, Hold)  # the ping for the vehicle's state
@@ -86,16 +92,7 @@ def test_full_action_cycle_take_image_then_home() -> None:
     assert q.next_index == 0 and len(q.remaining) == 3 and q.battery_pct == 100.0
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="continue",
-            reason="",
-            p_next=0.95,
-            p_plan=0.9,
-            battery_pct=100.0,
-        ),
+        _decision(q, "continue", p_next=0.95, p_plan=0.9, battery_pct=100.0),
     )
     assert _only(out, ActionDispatch).index == 0
     arm = _only(out, Arm)
@@ -117,16 +114,7 @@ def test_full_action_cycle_take_image_then_home() -> None:
     assert q2.next_index == 1 and d.s.here == "region_1"
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q2.query_id,
-            plan_id="P1",
-            next_index=1,
-            decision="continue",
-            reason="",
-            p_next=0.9,
-            p_plan=0.9,
-            battery_pct=95.0,
-        ),
+        _decision(q2, "continue", p_next=0.9, p_plan=0.9, battery_pct=95.0),
     )
     cr = _only(out, CoverageRequest)
     assert cr.region == "region_1" and cr.task == "survey"
@@ -141,16 +129,7 @@ def test_full_action_cycle_take_image_then_home() -> None:
     q3 = _only(out, FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q3.query_id,
-            plan_id="P1",
-            next_index=2,
-            decision="continue",
-            reason="",
-            p_next=0.9,
-            p_plan=0.9,
-            battery_pct=90.0,
-        ),
+        _decision(q3, "continue", p_next=0.9, p_plan=0.9, battery_pct=90.0),
     )
     rr = _only(out, RouteRequest)
     out = d.feed("paths/reply", RouteReply(req_id=rr.req_id, ok=True, planner="rrt", waypoints=wp, length_m=300.0))
@@ -180,16 +159,8 @@ def test_replan_uses_the_fault_estimate_and_same_plan_twice_returns() -> None:
     q = _only(d.feed("planning/plan", plan), FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="replan",
-            reason="drains fast",
-            p_next=0.4,
-            p_plan=0.3,
-            battery_pct=100.0,
-            discharge_pct_s_est=0.084,
+        _decision(
+            q, "replan", reason="drains fast", p_next=0.4, p_plan=0.3, battery_pct=100.0, discharge_pct_s_est=0.084
         ),
     )
     prob = _only(out, PlanningProblem)
@@ -199,16 +170,8 @@ def test_replan_uses_the_fault_estimate_and_same_plan_twice_returns() -> None:
     q = _only(d.feed("planning/plan", same), FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P2",
-            next_index=0,
-            decision="replan",
-            reason="drains fast",
-            p_next=0.4,
-            p_plan=0.3,
-            battery_pct=100.0,
-            discharge_pct_s_est=0.084,
+        _decision(
+            q, "replan", reason="drains fast", p_next=0.4, p_plan=0.3, battery_pct=100.0, discharge_pct_s_est=0.084
         ),
     )
     prob2 = _only(out, PlanningProblem)
@@ -249,16 +212,7 @@ def test_goal_changes_apply_at_the_next_boundary_and_timed_events_fire() -> None
     assert not any(isinstance(m, PlanningProblem) for _, m in out)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="continue",
-            reason="",
-            p_next=0.9,
-            p_plan=0.9,
-            battery_pct=100.0,
-        ),
+        _decision(q, "continue", p_next=0.9, p_plan=0.9, battery_pct=100.0),
     )
     from harpia.schemas.vehicle import CleanCamera
 
@@ -276,16 +230,7 @@ def test_rejected_command_fails_the_action_and_replans_and_violations_are_counte
     q = _only(d.feed("planning/plan", plan), FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="continue",
-            reason="",
-            p_next=0.9,
-            p_plan=0.9,
-            battery_pct=100.0,
-        ),
+        _decision(q, "continue", p_next=0.9, p_plan=0.9, battery_pct=100.0),
     )
     arm = _only(out, Arm)
     out = d.feed("vehicle/reply", CommandAck(cmd_id=arm.cmd_id, accepted=False, reason="motor out"))
@@ -303,16 +248,7 @@ def test_return_decision_flies_to_the_nearest_base() -> None:
     q = _only(d.feed("planning/plan", plan), FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="continue",
-            reason="",
-            p_next=0.9,
-            p_plan=0.9,
-            battery_pct=100.0,
-        ),
+        _decision(q, "continue", p_next=0.9, p_plan=0.9, battery_pct=100.0),
     )
     arm = _only(out, Arm)
     tk = _only(d.feed("vehicle/reply", CommandDone(cmd_id=arm.cmd_id, ok=True)), Takeoff)
@@ -328,16 +264,7 @@ def test_return_decision_flies_to_the_nearest_base() -> None:
     assert q.nearest_base_battery_pct > 0.0
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=1,
-            decision="return",
-            reason="battery 19 % <= 20 %",
-            p_next=0.2,
-            p_plan=0.1,
-            battery_pct=19.0,
-        ),
+        _decision(q, "return", reason="battery 19 % <= 20 %", p_next=0.2, p_plan=0.1, battery_pct=19.0),
     )
     rr = _only(out, RouteRequest)
     assert d.s.phase == "returning" and d.s.return_base in FMAP.bases
@@ -364,17 +291,7 @@ def test_goals_beyond_the_battery_are_dropped_and_the_rest_flown() -> None:
     q = _only(d.feed("planning/plan", plan), FaultQuery)
     out = d.feed(
         "fault/decision",
-        FaultDecision(
-            query_id=q.query_id,
-            plan_id="P1",
-            next_index=0,
-            decision="replan",
-            reason="x",
-            p_next=0.6,
-            p_plan=0.1,
-            battery_pct=100.0,
-            discharge_pct_s_est=0.14,
-        ),
+        _decision(q, "replan", reason="x", p_next=0.6, p_plan=0.1, battery_pct=100.0, discharge_pct_s_est=0.14),
     )
     prob = _only(out, PlanningProblem)
     bad = PlanFailure(

@@ -1,7 +1,9 @@
 """Foxglove's well-known channels, derived from bus messages (JSON with the official schemas).
 
 `/foxglove/location` (foxglove.LocationFix) from each Telemetry, `/foxglove/map` (foxglove.GeoJSON)
-once at the start, `/foxglove/route` (foxglove.GeoJSON) from every planned route or coverage
+once at the start, and the same features split by kind on `/foxglove/map/<kind>` (Foxglove's Map
+panel colours by topic, not by feature, so no-fly zones need a topic of their own to stand out),
+`/foxglove/route` (foxglove.GeoJSON) from every planned route or coverage
 pattern on `paths/reply`, `/foxglove/track` (foxglove.GeoJSON, the flown LineString) every
 TRACK_PERIOD_S of sim time and at the end, `/foxglove/log` (foxglove.Log) from log lines, vehicle
 events, geofence violations and the mission summary. The schemas are the ones @foxglove/schemas
@@ -29,10 +31,18 @@ MAP = "/foxglove/map"
 ROUTE = "/foxglove/route"
 TRACK = "/foxglove/track"
 LOG = "/foxglove/log"
+# One layer per kind of map feature, in drawing order (later layers are drawn on top).
+MAP_LAYERS: dict[str, str] = {
+    "boundary": MAP + "/boundary",
+    "region": MAP + "/regions",
+    "nfz": MAP + "/no_fly_zones",
+    "base": MAP + "/bases",
+}
 
 SCHEMA_OF: dict[str, str] = {
     LOCATION: "foxglove.LocationFix",
     MAP: "foxglove.GeoJSON",
+    **{layer: "foxglove.GeoJSON" for layer in MAP_LAYERS.values()},
     ROUTE: "foxglove.GeoJSON",
     TRACK: "foxglove.GeoJSON",
     LOG: "foxglove.Log",
@@ -92,6 +102,18 @@ def map_payload(map_geojson: Mapping[str, Any]) -> bytes:
     return _geojson({"type": "FeatureCollection", "features": feats})
 
 
+def map_layer_payloads(map_geojson: Mapping[str, Any]) -> list[tuple[str, bytes]]:
+    """The map's features split by kind, one foxglove.GeoJSON per `MAP_LAYERS` topic (kinds the
+    map does not have are left out)."""
+    feats = [_styled(f) for f in map_geojson.get("features", [])]
+    out = []
+    for kind, topic in MAP_LAYERS.items():
+        mine = [f for f in feats if f["properties"].get("kind") == kind]
+        if mine:
+            out.append((topic, _geojson({"type": "FeatureCollection", "features": mine})))
+    return out
+
+
 def location_payload(m: Telemetry, t_ns: int) -> bytes:
     return _enc.encode(
         {
@@ -133,7 +155,10 @@ class FoxgloveDeriver:
         self._routes: list[dict[str, Any]] = []
 
     def start(self, map_geojson: Mapping[str, Any] | None, t_ns: int = 0) -> Out:
-        return [(MAP, t_ns, map_payload(map_geojson))] if map_geojson is not None else []
+        if map_geojson is None:
+            return []
+        layers = [(topic, t_ns, payload) for topic, payload in map_layer_payloads(map_geojson)]
+        return [(MAP, t_ns, map_payload(map_geojson)), *layers]
 
     def on_message(self, msg: Any, t_ns: int) -> Out:
         self._last_ns = max(self._last_ns, t_ns)

@@ -61,7 +61,7 @@ def test_location_fix_from_telemetry() -> None:
 
 def test_map_geojson_once_at_start() -> None:
     fm = resolve_map("farm")
-    ((ch, t, payload),) = fx.FoxgloveDeriver().start(fm.geojson)
+    (ch, t, payload), *layers = fx.FoxgloveDeriver().start(fm.geojson)
     assert ch == fx.MAP and t == 0
     check(fx.MAP, payload)
     inner = geo(payload)
@@ -69,6 +69,17 @@ def test_map_geojson_once_at_start() -> None:
     assert kinds == {"boundary", "nfz", "region", "base"}
     assert len(inner["features"]) == len(fm.geojson["features"])
     assert fx.FoxgloveDeriver().start(None) == []
+    # The same features again, one topic per kind, every feature on exactly one layer.
+    assert [ch for ch, _, _ in layers] == list(fx.MAP_LAYERS.values())
+    split: list[dict[str, object]] = []
+    for ch, t, payload in layers:
+        check(ch, payload)
+        feats = geo(payload)["features"]
+        assert t == 0 and {f["properties"]["kind"] for f in feats} == {
+            k for k, topic in fx.MAP_LAYERS.items() if topic == ch
+        }
+        split.extend(feats)
+    assert sorted(map(str, split)) == sorted(map(str, inner["features"]))
 
 
 def test_routes_from_route_and_coverage_replies() -> None:

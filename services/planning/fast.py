@@ -58,6 +58,8 @@ class S(NamedTuple):
 
 Op = tuple[str, ...]  # ("go_to", r) ("go_to_base", b) ("task", k) ("recharge",) ("refill", a) ("clean",)
 Succ = tuple[S, float, tuple[Op, ...]]
+_FlyInfo = tuple[float, float, int, frozenset[str], bool]  # fly s, its energy %, sprays, agents, images?
+_Prefix = tuple[tuple[Op, ...], S, float]  # base stop ops, the state after them, their duration
 # Per set of goals left: work s, (region, cheapest entry s), sprays, agents, images?, regions.
 LeftInfo = tuple[float, tuple[tuple[str, float], ...], int, frozenset[str], bool, frozenset[str]]
 
@@ -99,7 +101,22 @@ class Domain:
         self.task_s = [inst.task_s(t) for t in inst.tasks]
         ds = [self.t[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.t]
         self.end_in = (min(ds) if ds else math.inf) + self.climb
+        # Both caches live as long as one search (one Domain), bounded by the states' values
+        # (2^goals sets left; times locations x 2 for _fcache); they never change a value.
         self._hcache: dict[frozenset[int], LeftInfo] = {}
+        self._fcache: dict[tuple[frozenset[int], str, bool], _FlyInfo] = {}
+        # The thresholds of go_to and task, summed once (the same floats as summed in place).
+        self._region_min = inst.region_margin + EPS
+        self._reserve_min = inst.reserve + EPS
+        # Per task: region, battery to leave it for its nearest base, duration, image?, agent.
+        self._task_info = [
+            (t.region, self.home.get(t.region), self.task_s[k], t.kind == "take_image", t.agent)
+            for k, t in enumerate(inst.tasks)
+        ]
+        # Per task, the macro's last ops: (go_to, task) and (task,).
+        self._task_ops: list[tuple[tuple[Op, ...], tuple[Op, ...]]] = [
+            ((("go_to", t.region), ("task", str(k))), (("task", str(k)),)) for k, t in enumerate(inst.tasks)
+        ]
 
     def go_to(self, s: S, r: str) -> tuple[S, float] | None:
         tt = self.t.get((s.loc, r))
@@ -187,6 +204,25 @@ class Domain:
             c = self._hcache[left] = (work, tuple(entry), len(sprays), frozenset(sprays), images, regions)
         return c
 
+    def _fly(self, left: frozenset[int], loc: str, landed: bool) -> _FlyInfo:
+        """The part of h that depends on neither battery nor tank, once per (left, loc, landed):
+        the flight and work time the goals left need at least from loc, its energy, and what
+        _left_info says of their sprays and images."""
+        key = (left, loc, landed)
+        c = self._fcache.get(key)
+        if c is None:
+            work, entry, n_spray, need, images, _ = self._left_info(left)
+            here = self.climb if landed else 0.0
+            travel = 0.0
+            for r, m in entry:
+                if r == loc and not landed:
+                    continue
+                tt = self.t.get((loc, r))
+                travel += m if tt is None else min(m, tt + here)
+            fly = work + travel + self.end_in + (self.climb if landed else 0.0)
+            c = self._fcache[key] = (fly, self.rate * fly, n_spray, need, images)
+        return c
+
     def h(self, s: S) -> float:
         """Admissible: no plan from s lands at the end sooner."""
         if not s.left:
@@ -194,17 +230,9 @@ class Domain:
                 return 0.0
             tt = self.t.get((s.loc, self.i.end))
             return float(tt + self.climb * (2 if s.landed else 1)) if tt is not None else math.inf
-        work, entry, n_spray, need, images, _ = self._left_info(s.left)
-        here = self.climb if s.landed else 0.0
-        travel = 0.0
-        for r, m in entry:
-            if r == s.loc and not s.landed:
-                continue
-            tt = self.t.get((s.loc, r))
-            travel += m if tt is None else min(m, tt + here)
-        fly = work + travel + self.end_in + (self.climb if s.landed else 0.0)
+        fly, energy, n_spray, need, images = self._fly(s.left, s.loc, s.landed)
         # Energy the rest needs beyond what the battery holds above the landing margin.
-        extra = max(0.0, self.rate * fly - (s.battery - self.i.base_margin)) / self.i.recharge
+        extra = max(0.0, energy - (s.battery - self.i.base_margin)) / self.i.recharge
         if n_spray:
             usable = s.loads if s.agent in need else 0
             by_agents = len(need) - (1 if s.loads > 0 and s.agent in need else 0)
@@ -258,25 +286,116 @@ class Domain:
         ks = sorted(s.left)
         if 0 < nearest < len(ks):
             ks = sorted(ks, key=lambda k: (self.t.get((s.loc, self.tasks[k].region), math.inf), k))[:nearest]
+        heads = self._heads(s)
+        stops: dict[tuple[int, str, str], list[_Prefix]] = {}
+        runs: list[dict[tuple[Op, ...], tuple[S, float] | None]] = [{} for _ in heads]
         for k in ks:
-            r = self.tasks[k].region
-            if s.loc == r and not s.landed:
-                self._add(s, (("task", str(k)),), out)  # already there (through a base if it must)
-            else:
-                self._add(s, (("go_to", r), ("task", str(k))), out)
-            for b in self.i.bases:
-                pres: list[tuple[Op, ...]] = [() if (s.loc == b and s.landed) else (("go_to_base", b),)]
-                if s.landed and s.loc in self.i.bases and s.loc != b and s.battery < 100.0:
-                    # Two base stops: charge here to reach a base nearer the goal (after a return
-                    # on a weak battery, the goal may be out of range from here even when full).
-                    pres.append((("recharge",), ("go_to_base", b)))
-                for pre in pres:
-                    r0 = self._run(s, pre)
-                    if r0 is None:
-                        continue
-                    for opts in self._stops(r0[0], self.tasks[k]):
-                        self._add(r0[0], (*opts, ("go_to", r), ("task", str(k))), out, pre, r0[1])
+            t = self.tasks[k]
+            # Already there (else through a base if it must):
+            self._tail(s, 0.0, (), k, not (s.loc == t.region and not s.landed), out)
+            for i, (pre, s0, pre_s) in enumerate(heads):
+                key = (i, t.kind, t.agent)
+                pres = stops.get(key)
+                if pres is None:
+                    pres = stops[key] = self._prefixes(s0, t, runs[i])
+                for opts, s1, opts_s in pres:
+                    self._tail(s1, opts_s, opts, k, True, out, pre, pre_s)
         return out
+
+    def _heads(self, s: S) -> list[tuple[tuple[Op, ...], S, float]]:
+        """Per base, in order, the ways to be landed there: (ops, state, duration).
+
+        They do not depend on the goal, so successors computes them once per state."""
+        heads: list[tuple[tuple[Op, ...], S, float]] = []
+        for b in self.i.bases:
+            pres: list[tuple[Op, ...]] = [() if (s.loc == b and s.landed) else (("go_to_base", b),)]
+            if s.landed and s.loc in self.i.bases and s.loc != b and s.battery < 100.0:
+                # Two base stops: charge here to reach a base nearer the goal (after a return
+                # on a weak battery, the goal may be out of range from here even when full).
+                pres.append((("recharge",), ("go_to_base", b)))
+            for pre in pres:
+                r0 = self._run(s, pre)
+                if r0 is not None:
+                    heads.append((pre, r0[0], r0[1]))
+        return heads
+
+    def _prefixes(self, s: S, t: Task, runs: dict[tuple[Op, ...], tuple[S, float] | None]) -> list[_Prefix]:
+        """The base stops before task t that apply at s, each with its state and duration.
+
+        runs: the stops already run from s (for other goals), by ops, prefixes included: a
+        stop extends its longest prefix by one step, the same additions as _run's, in order."""
+        out: list[_Prefix] = []
+        for opts in self._stops(s, t):
+            r = self._run_from(s, opts, runs)
+            if r is not None:
+                out.append((opts, r[0], r[1]))
+        return out
+
+    def _run_from(
+        self, s: S, ops: tuple[Op, ...], runs: dict[tuple[Op, ...], tuple[S, float] | None]
+    ) -> tuple[S, float] | None:
+        """_run(s, ops), through the memo `runs` of the ops already run from s."""
+        if ops in runs:
+            return runs[ops]
+        r: tuple[S, float] | None
+        if len(ops) == 1:
+            r = self.apply(s, ops[0])
+            if r is not None:
+                r = (r[0], 0.0 + r[1])  # _run's total starts at 0.0
+        else:
+            r0 = self._run_from(s, ops[:-1], runs)
+            r1 = None if r0 is None else self.apply(r0[0], ops[-1])
+            r = None if r0 is None or r1 is None else (r1[0], r0[1] + r1[1])
+        runs[ops] = r
+        return r
+
+    def _tail(
+        self,
+        s: S,
+        total: float,
+        ops: tuple[Op, ...],
+        k: int,
+        fly: bool,
+        out: list[Succ],
+        pre: tuple[Op, ...] = (),
+        pre_s: float = 0.0,
+    ) -> None:
+        """Fly to task k's region (when fly) and do it, after `total` s of ops already run
+        (the macro's ops are built only for the successors that apply: most do not).
+
+        go_to then task, fused (the inner loop of the search: no state in between), with the
+        same conditions and the same float operations in the same order as those two steps
+        run by _run over the whole macro, so the same successors to the last bit."""
+        r, home, dur, image, agent = self._task_info[k]
+        loc, landed, battery = s.loc, s.landed, s.battery
+        if fly:
+            tt = self.t.get((loc, r))
+            if tt is None or home is None or loc == r:
+                return
+            d = tt + (self.climb if landed else 0.0)
+            battery = battery - self.rate * d
+            if battery < self._region_min or battery - home < self._reserve_min:
+                return
+            total += d
+            loc, landed = r, False
+        elif loc != r or landed:
+            return
+        else:
+            home = self.home[r]  # task() reads it so (here only after a go_to, which needs it)
+        after = battery - self.rate * dur
+        if after < self._region_min or after - home < self._reserve_min:
+            return
+        if image:
+            if not s.clean:
+                return
+            # From this very object, as task() does: equal frozensets built along different
+            # paths may iterate in different orders, and _left_info sums in that order.
+            s2 = S(loc, False, after, s.agent, s.loads, True, s.left - {k})
+        elif s.loads < 1 or s.agent != agent:
+            return
+        else:
+            s2 = S(loc, False, after, s.agent, s.loads - 1, False, s.left - {k})
+        out.append((s2, pre_s + (total + dur), pre + ops + self._task_ops[k][0 if fly else 1]))
 
     def _add(self, s: S, ops: tuple[Op, ...], out: list[Succ], pre: tuple[Op, ...] = (), pre_s: float = 0.0) -> None:
         r = self._run(s, ops)

@@ -11,6 +11,7 @@ battery condition accepts.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -54,7 +55,19 @@ class Model:
     agent_ids: dict[str, int]
 
 
-def _domain() -> tuple[dict[str, Any], dict[str, DurativeAction], UserType, UserType]:
+_Domain = tuple[dict[str, Any], dict[str, DurativeAction], UserType, UserType]
+
+
+@functools.cache
+def _shared_domain() -> _Domain:
+    """The fluents, actions and types: the same for every problem, so built once per process.
+
+    UP problems only read them (Problem.add_action/add_fluent keep references), and sharing
+    them keeps the validator's grounding cache (validate.py) hitting across problems."""
+    return _domain()
+
+
+def _domain() -> _Domain:
     loc = UserType("location")
     agent = UserType("agent")
     f: dict[str, Any] = {}
@@ -197,7 +210,8 @@ def locations(inst: Instance) -> list[str]:
 
 def build(inst: Instance, name: str = "harpia", metric: bool = True) -> Model:
     """The UP problem of an Instance (goals = its tasks, landed at inst.end)."""
-    f, acts, loc_t, agent_t = _domain()
+    f, acts, loc_t, agent_t = _shared_domain()
+    acts = dict(acts)  # Model.actions is handed out: a copy, so the shared dict stays as built
     prob = Problem(name)
     for fl in f.values():
         default: Any = False if fl.type.is_bool_type() else 0

@@ -12,13 +12,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 from harpia.schemas.planning import PlanAction
 from harpia.services.planning.model import Model, q
 from harpia.services.planning.problem import Instance
 from unified_planning.engines.plan_validator import TimeTriggeredPlanValidator
 from unified_planning.engines.results import ValidationResultStatus
+from unified_planning.model import FNode, Parameter
 from unified_planning.plans import ActionInstance, TimeTriggeredPlan
 
 # The values of PlanAction.name (schemas/planning.py): the domain's actions.
@@ -97,9 +98,39 @@ def up_plan(model: Model, sched: Sequence[Timed]) -> TimeTriggeredPlan:
     return TimeTriggeredPlan(timed, model.problem.environment)
 
 
+# Grounded conditions and effects kept across validations (see _Validator); cleared when full.
+GROUND_CACHE_SIZE = 4096
+_GroundKey = tuple[FNode, tuple[Parameter, ...], tuple[FNode, ...]]
+_ground_cache: dict[_GroundKey, FNode] = {}
+
+
+class _Validator(TimeTriggeredPlanValidator):  # type: ignore[misc]  # UP ships no type hints
+    """unified-planning's validator, with its grounding memoised.
+
+    The stock validator substitutes an action's parameters into every condition and effect of
+    every action instance of the plan, each time (a quarter of its time). Expressions of one
+    environment are hash-consed and immutable, so a substitution is a pure function of the
+    formula, the parameters and their values: the same grounded expression, looked up instead
+    of rebuilt. Everything else (states, effects, condition checks) is the stock validator's."""
+
+    def _ground_expression(self, formula: FNode, ai: ActionInstance | None, *more: Any, **kw: Any) -> FNode:
+        # A private hook of UP's: should a release call it with more arguments, do as UP does.
+        if more or kw:
+            return super()._ground_expression(formula, ai, *more, **kw)
+        if ai is None:
+            return formula
+        key = (formula, tuple(ai.action.parameters), tuple(ai.actual_parameters))
+        g = _ground_cache.get(key)
+        if g is None:
+            if len(_ground_cache) >= GROUND_CACHE_SIZE:
+                _ground_cache.clear()
+            g = _ground_cache[key] = super()._ground_expression(formula, ai)
+        return g
+
+
 def check(model: Model, plan: TimeTriggeredPlan) -> tuple[bool, str]:
     """unified-planning's verdict on a plan: (valid, reason when not)."""
-    res = TimeTriggeredPlanValidator().validate(model.problem, plan)
+    res = _Validator().validate(model.problem, plan)
     if res.status == ValidationResultStatus.VALID:
         return True, ""
     reason = str(res.reason) if res.reason is not None else "invalid"

@@ -48,8 +48,8 @@ RAW_QOS: dict[str, Any] = {
 
 
 def raw_echo(ep: str, seconds: float, loop: bool) -> int:
-    """The raw echo process: bytes untouched, answered from Zenoh's callback thread, or (`loop`)
-    handed to one loop thread first, the threading model of our runner."""
+    """The raw echo process: bytes untouched, answered from the subscriber callback (the fastest
+    raw echo), or (`loop`) handed to one loop thread first, the threading model of our runner."""
     import signal
     import threading
 
@@ -60,6 +60,8 @@ def raw_echo(ep: str, seconds: float, loop: bool) -> int:
     with open_session(make_config("client", [ep]), ep) as session:
         pub = session.declare_publisher(f"bench/{name}/pong", **RAW_QOS)
         inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
+        # Both echoes use zenoh-python's default callback, as our Bus does (see zenoh_bus.py on
+        # why not a direct one): the loop echo is fed exactly as our service loop is.
         sub = session.declare_subscriber(f"bench/{name}/ping", inbox.put if loop else (lambda s: pub.put(s.payload)))
         token = session.liveliness().declare_token(f"harpia/@live/bench/{name}")  # dropped = undeclared
         deadline = time.monotonic() + seconds
@@ -81,7 +83,7 @@ class RawClient:
         self.pub = self.session.declare_publisher(f"bench/{name}/ping", **RAW_QOS)
         self.inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
         # A callback into a queue, read by this thread: what our Bus does too, so that the client
-        # sides are alike and the difference is on the echo's side.
+        # sides hop alike and the difference is in our code.
         self.sub = self.session.declare_subscriber(f"bench/{name}/pong", self.inbox.put)
 
     def ping(self, payload: bytes) -> None:
@@ -277,10 +279,16 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "## Round trip between two processes through the router (loopback)",
         "",
         f"{rt['n']} round trips each, interleaved in rounds; payload {rt['payload_bytes']} B "
-        "(an `Arm` command as msgspec JSON). *Ours*: ZenohBus publish -> echo service (runner.Service: "
-        "decode, core, stamp, encode, publish) -> ZenohBus recv + decode. *Raw*: the same bytes through "
-        "plain Zenoh sessions, echoed from the subscriber callback (the fastest raw echo), and echoed "
-        "from one loop thread fed by the callback (the runner's threading model, without our code).",
+        "(an `Arm` command as msgspec JSON; our echo answers with a 107 B `CommandAck`, the raw echo "
+        "with the same 68 B). *Ours*: ZenohBus publish -> echo service (runner.Service: decode, core, "
+        "stamp, encode, publish) -> ZenohBus recv + decode. *Raw*: the same bytes through plain Zenoh "
+        "sessions with our QoS (reliable, block) and client config, received as our Bus receives (the "
+        "default callback into a queue read by the client), echoed from the subscriber "
+        "callback (the fastest raw echo), and echoed from one loop thread fed by the callback (the "
+        "runner's threading model, without our code). What raw does not do and our Bus must, by "
+        "contract: encode and decode/validate msgspec messages on both ends, the service core and its "
+        "stamp (seq, uav, src, t), the per-drone key filter, and (vs the in-callback echo) the hand-off "
+        "to one ordered service loop.",
         "",
         "| path | p50 | p99 | mean | msg/s (round trips, pipelined) |",
         "|---|---|---|---|---|",
@@ -314,20 +322,31 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "",
         "## Reading the figures",
         "",
-        "- Latency: a raw echo fed through one loop thread (the runner's model) costs ~10 µs over "
-        "the in-callback echo; the rest of our gap is spread over both ends. Measured apart (raw "
-        "client, interleaved, 2026-12-13): raw loop echo 101-111 µs, + msgspec decode/encode 101-108, "
-        "ZenohBus loop 111-122, the runner's echo service 118-119; on the client side ZenohBus "
-        "publish/recv/decode adds ~15 µs over a raw client. In-process CPU per message is ~3 µs "
-        "(runner receive: decode, core, stamp) and ~3 µs (publish); the remainder is thread wake-up "
-        "and GIL hand-off timing, which moves with the load on the 2 shared cores. Neither "
-        "reliability (raw uses our RELIABLE + BLOCK) nor the per-drone wildcard subscription "
-        "(tried exact keys: same figures) explains it.",
+        "- Latency: the ratio is set by a roughly fixed cost of our code over raw (~40-55 µs p50 on "
+        "2026-12-13), so it reads worse when the machine is quiet (raw ~85 µs: 1.6x) than loaded "
+        "(raw ~170-300 µs: 1.3-1.45x). Where it goes (same runs, instrumented): client side ~10 µs "
+        "(building, encoding and publishing the command 11 µs vs a raw put 4.4 µs; recv + decode "
+        "~3 µs), echo side ~20 µs (decode, core, stamp 6-9 µs p50 in the process; publish = the put, "
+        "as raw's), and the one hand-off to the service loop 5-10 µs (raw loop vs in-callback echo). "
+        "Warm in a tight loop the same Python work costs ~2-4 µs per end: after every blocking wait "
+        "it runs on cold caches, 2-3x slower, and the longer a process runs the more it loses the "
+        "2 shared cores to other work. Neither reliability (raw uses our RELIABLE + BLOCK) nor the "
+        "per-drone wildcard subscription (tried exact keys: same figures) nor GC (4 collections in "
+        "20,000 messages) explains it.",
         "- What the Bus does to stay close to raw: its one subscriber per drone hands Zenoh's thread "
-        "nothing but the queue's C `put` (the key filter runs on the loop thread), and takes remote "
-        "samples only, delivering its own publications itself. Before that (a Python filter callback "
-        "that also saw the bus's own publications loop back) the same benchmark gave 17-34k msg/s and "
-        "p50 ratios of 1.2-2.0x.",
+        "nothing but the queue's C `put`, takes remote samples only and delivers its own "
+        "publications itself; decoding caches (topic, decoder) per "
+        "key, publishing caches (key, publisher) per topic, and the loop reads the clock only when "
+        "it has a deadline. Before the single C-put subscriber (a Python filter callback that also "
+        "saw the bus's own publications loop back) the same benchmark gave 17-34k msg/s and p50 "
+        "ratios of 1.2-2.0x.",
+        "- Not done, measured: zenoh-python runs a default callback on a Python thread of its own, "
+        "one hand-off more than a callback run directly on Zenoh's receive thread "
+        "(`handlers.Callback(fn, indirect=False)`). Direct took ours from 1.50-1.59x to 1.34-1.48x "
+        "of the same raw (interleaved, one run, 2026-12-13), but then Zenoh's receive thread waits "
+        "for the GIL whenever the service is busy in Python, stalling that session's network I/O "
+        "(keep-alives included) in the CPU-starved cases where leases already expire (fleet.md); "
+        "kept off.",
         "- Throughput: pipelined, the loop's per-message Python work (callback, queue, decode, step, "
         "stamp, encode, publish) bounds the rate; the raw echo does a single `put` per message.",
         "- Start-up: processes start in parallel; the slowest service sets the figure. Echo meshes "

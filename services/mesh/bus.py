@@ -48,15 +48,42 @@ class DecodeFailure(Exception):
     """A payload that does not decode to its topic's type; the message names key and path."""
 
 
+# key -> (topic, its decoder). Every received message is decoded here: splitting its key and
+# looking up the decoder once per key instead of once per message is ~0.6 µs of the ~2 µs this
+# function costs for a command (profiled on the mesh benchmark's echo). Keys carry the drone id,
+# so the cache is bounded: a stream of made-up ids cannot grow it without limit (past the bound,
+# keys are still decoded, only not cached).
+_ROUTES: dict[str, tuple[Topic, msgspec.json.Decoder[Any]]] = {}
+_ROUTES_MAX = 4096
+
+
+def _route(key: str) -> tuple[Topic, msgspec.json.Decoder[Any]] | None:
+    r = _ROUTES.get(key)
+    if r is None:
+        split = reg.split_key(key)
+        if split is None:
+            return None
+        r = (split[1], reg.decoder(split[1]))
+        if len(_ROUTES) < _ROUTES_MAX:
+            _ROUTES[key] = r
+    return r
+
+
 def decode_envelope(env: Envelope) -> tuple[Topic, Any]:
-    r = env.route()
+    """The envelope's topic and its decoded, validated message; DecodeFailure for a key outside
+    the registry or a payload that does not decode (the same checks as `reg.decode`)."""
+    r = _route(env.key)
     if r is None:
         raise DecodeFailure(f"{env.key}: key outside the topic registry")
-    _, t = r
+    t, dec = r
     try:
-        return t, reg.decode(t, env.payload)
+        return t, dec.decode(env.payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as e:
         raise DecodeFailure(f"{env.key}: {e}") from None
+    except RecursionError:
+        # As reg.decode: msgspec recurses into unknown nested fields; a hostile payload must
+        # not stop a service.
+        raise DecodeFailure(f"{env.key}: {t.name}: JSON nested too deeply") from None
 
 
 def receive_until(bus: Bus, timeout: float, poll: float = 0.1) -> Iterator[Any]:

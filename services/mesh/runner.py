@@ -50,10 +50,10 @@ class Service(Generic[S]):
         """Fill seq (per topic) and, when left at 0, t (the clock) and uav."""
         n = self.seq.get(topic_name, 0)
         self.seq[topic_name] = n + 1
-        changes: dict[str, Any] = {"seq": n, "uav": uav, "src": self.name}
+        # Keywords spelled out rather than a dict of changes unpacked: once per published message.
         if getattr(msg, "t", 0.0) == 0.0:
-            changes["t"] = self.clock.now()
-        return msgspec.structs.replace(msg, **changes)
+            return msgspec.structs.replace(msg, seq=n, uav=uav, src=self.name, t=self.clock.now())
+        return msgspec.structs.replace(msg, seq=n, uav=uav, src=self.name)
 
     def log(self, bus: Bus, level: str, text: str) -> None:
         msg = self.stamp("log", LogMessage(level=level, service=self.name, text=text), bus.uav)  # type: ignore[arg-type]
@@ -93,8 +93,16 @@ class Service(Generic[S]):
         try:
             bus.declare_token(f"{bus.uav}/{self.name}")
             deadline = time.monotonic() + max_seconds
-            while not flag.set and not (stop is not None and stop.is_set()) and time.monotonic() < deadline:
-                env = bus.recv(min(0.1, max(0.0, deadline - time.monotonic())))
+            forever = max_seconds == float("inf")  # services: no deadline, no clock read per message
+            while not flag.set and not (stop is not None and stop.is_set()):
+                if forever:
+                    wait = 0.1
+                else:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        break
+                    wait = min(0.1, left)
+                env = bus.recv(wait)
                 if env is None:
                     if idle is not None:
                         idle()

@@ -81,6 +81,9 @@ class ZenohBus:
         # measurably shortens the callback-thread -> service-loop hop.
         self.inbox: queue.SimpleQueue[Envelope | zenoh.Sample] = queue.SimpleQueue()
         self._pubs: dict[str, zenoh.Publisher] = {}
+        # topic name -> (key, publisher) on this bus's own drone: publish() is on every service's
+        # hot path, and this spares it the key's f-string and a second lookup per message.
+        self._own: dict[str, tuple[str, zenoh.Publisher]] = {}
         self._subs: list[zenoh.Subscriber[Any]] = []
         self._keys: set[str] = set()  # registry keys wanted, filtered from one subscriber per uav
         self._wild: set[str] = set()
@@ -99,10 +102,19 @@ class ZenohBus:
         return p
 
     def publish(self, topic: reg.Topic, msg: msgspec.Struct, uav: str | None = None) -> None:
-        key = topic.key(uav or self.uav)
+        if not uav or uav == self.uav:  # as `uav or self.uav`: None and "" mean this bus's drone
+            own = self._own.get(topic.name)
+            if own is None:
+                key = topic.key(self.uav)
+                own = self._own[topic.name] = (key, self._publisher(key, topic))
+            key, pub = own
+        else:
+            key = topic.key(uav)
+            pub = self._publisher(key, topic)
         payload = reg.encode(msg)
-        self._publisher(key, topic).put(payload)
-        self._deliver_own(key, payload)
+        pub.put(payload)
+        if key in self._keys:  # _deliver_own, inlined: this runs for every message published
+            self.inbox.put(Envelope(key, payload))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         r = reg.split_key(key)
@@ -127,8 +139,14 @@ class ZenohBus:
             # Remote samples only: this bus's own publications are put into the inbox by publish()
             # itself; letting Zenoh loop them back costs a Zenoh-thread callback per message that
             # fights the service loop for the GIL (measured: 2-4x lower echo throughput). The
-            # callback is the queue's own C `put` (no Python frame on Zenoh's thread, the shortest
-            # GIL hold); recv() filters by key on the loop thread.
+            # callback is the queue's own C `put` (no Python frame, the shortest GIL hold); recv()
+            # filters by key on the loop thread.
+            # zenoh-python's default (indirect) callback runs on a Python thread fed by Zenoh's
+            # receive thread: one thread hand-off more than calling it directly (measured: ~5 us
+            # of a ~135 us round trip). Kept on purpose: called directly, Zenoh's receive thread
+            # would wait for the GIL (up to a 5 ms switch interval) whenever the service is busy
+            # in Python, which stalls that session's network I/O, keep-alives included, in
+            # exactly the CPU-starved cases (planning, a 16-drone fleet) where leases expire.
             remote = zenoh.Locality.REMOTE
             sub = self.session.declare_subscriber(f"harpia/{u}/**", self.inbox.put, allowed_origin=remote)
             self._subs.append(sub)
@@ -138,8 +156,8 @@ class ZenohBus:
 
     def recv(self, timeout: float) -> Envelope | None:
         deadline = time.monotonic() + timeout
+        left = timeout
         while True:
-            left = deadline - time.monotonic()
             try:
                 item = self.inbox.get(timeout=left) if left > 0 else self.inbox.get_nowait()
             except queue.Empty:
@@ -149,6 +167,9 @@ class ZenohBus:
             key = str(item.key_expr)  # a Sample from a drone's wildcard: only the keys asked for
             if key in self._keys:
                 return Envelope(key, item.payload.to_bytes())
+            # Another topic of the drone, not asked for: wait on for the rest of the timeout (the
+            # clock is read again on this path only, not for every message delivered).
+            left = deadline - time.monotonic()
 
     def declare_token(self, name: str) -> None:
         self._tokens.append(self.session.liveliness().declare_token(f"{LIVELINESS_PREFIX}/{name}"))

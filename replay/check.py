@@ -56,6 +56,11 @@ SERVICES: dict[str, ShellSpec] = {
         extra_args="extra_args",
     ),
 }
+# Topics a live vehicle streams on its own clock: with the MAVLink bridge in the vehicle's place
+# (listed as `bridge` in the metadata), they reach each service interleaved with its other
+# inputs in an order the recorder cannot see, so a core fed by them is not replayable.
+LIVE_VEHICLE_TOPICS = frozenset({"vehicle/telemetry", "vehicle/reply"})
+BRIDGE = "bridge"
 # The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
 META_RECORD, META_KEY = "harpia", "services"
 
@@ -181,6 +186,9 @@ def run_check(path: str, out: Any = sys.stdout) -> int:
     for uav in uavs:
         for name in SERVICES:
             if name not in services:
+                continue
+            if BRIDGE in services and LIVE_VEHICLE_TOPICS & set(SERVICES[name].inputs):
+                print(f"{uav}/{name:<9} skipped: fed by a live vehicle through the MAVLink bridge", file=out)
                 continue
             n, diff = check_service(rec, name, services[name], uav)
             if diff is not None:

@@ -30,6 +30,7 @@ from harpia.schemas.missionfile import load_mission, parse_mission
 from harpia.schemas.topics import topic
 from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mission import mavlink_run
 
 DEMO_MISSION = "demo_mission.json"
 
@@ -68,6 +69,7 @@ def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
         help="secure profile: the Zenoh configs of deploy/secure/gen_configs (needs --endpoint)",
     )
     ap.add_argument("--endpoint", default="", help="the router's endpoint (default: a free loopback TCP port)")
+    mavlink_run.add_args(ap)
     ap.add_argument("--out", default="runs", help="directory of the MCAP recording")
     ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the mission (s)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -104,11 +106,13 @@ def _validate(args: argparse.Namespace, demo: bool) -> tuple[Any, Any, MissionSp
         mission_path = args.mission
     if args.faults is not None and not os.path.isfile(args.faults):
         raise InputError(f"{args.faults}: no such fault scenario file")
+    mavlink_run.validate(args)
     return fmap, profile, spec, map_arg, mission_path
 
 
-def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
-    """The mission's services (the recorder comes after: it records their command lines)."""
+def _services(args: argparse.Namespace, spec: MissionSpec, link: str = "") -> list[Any]:
+    """The mission's services (the recorder comes after: it records their command lines); with
+    a MAVLink `link`, the bridge in the vehicle's place."""
     from harpia.deploy.config import ServiceSpec
 
     vehicle_args = ["--start", spec.start, "--link-timeout", str(args.link_timeout)]
@@ -123,8 +127,15 @@ def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
             "--wind-gust",
             str(args.wind_gust),
         ]
+    vehicle = (
+        ServiceSpec(
+            name="vehicle", module="harpia.services.vehicle.bridge", args=mavlink_run.bridge_args(link, spec.start)
+        )
+        if link
+        else ServiceSpec(name="vehicle", module="harpia.services.vehicle.service", args=vehicle_args)
+    )
     return [
-        ServiceSpec(name="vehicle", module="harpia.services.vehicle.service", args=vehicle_args),
+        vehicle,
         ServiceSpec(name="paths", module="harpia.services.paths.service"),
         ServiceSpec(name="planning", module="harpia.services.planning.service"),
         ServiceSpec(name="fault", module="harpia.services.fault.service"),
@@ -137,9 +148,6 @@ def _services(args: argparse.Namespace, spec: MissionSpec) -> list[Any]:
 
 def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Fly one mission over a fresh mesh; the summary (DESIGN.md §4 fields)."""
-    from harpia.deploy.config import LauncherConfig, MeshConfig, MissionOptions, ServiceSpec
-    from harpia.deploy.launcher import Launcher
-
     _, _, spec, map_arg, mission_path = _validate(args, demo)
     os.makedirs(args.out, exist_ok=True)
     mcap = os.path.abspath(os.path.join(args.out, f"{spec.name}-h{args.health:g}-s{args.seed}.mcap"))
@@ -150,16 +158,40 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     if args.secure and not args.endpoint:
         raise InputError("--secure: give the --endpoint the configs were generated for (tls/HOST:PORT)")
     endpoint = args.endpoint or f"tcp/127.0.0.1:{_free_port()}"
+    log_dir = os.path.join(args.out, "logs", spec.name)
+    if not mavlink_run.wanted(args):
+        return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, "", on_started)
+    with mavlink_run.vehicle_link(args, map_arg, spec.start, log_dir) as link:
+        return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, link, on_started)
+
+
+def _fly(
+    args: argparse.Namespace,
+    spec: MissionSpec,
+    map_arg: str,
+    mission_path: str,
+    mcap: str,
+    endpoint: str,
+    log_dir: str,
+    link: str,
+    on_started: Callable[[Any], None] | None,
+) -> dict[str, Any]:
+    from harpia.deploy.config import LauncherConfig, MeshConfig, MissionOptions, ServiceSpec
+    from harpia.deploy.launcher import Launcher
+
     cfg = LauncherConfig(
         mesh=MeshConfig(endpoint=endpoint, uav=args.uav, zenoh_config_dir=args.secure),
         mission=MissionOptions(
             map=map_arg, drone=args.drone or "", health=args.health, seed=args.seed, start=spec.start
         ),
-        services=_services(args, spec),
+        services=_services(args, spec, link),
     )
     # The recorder keeps every service's command line, so that `harpia replay --check` can
     # rebuild each core exactly as it ran.
-    argvs = {sv.name: Launcher(cfg).command(sv)[3:] for sv in cfg.services}
+    # (A bridge is listed as `bridge`: its inputs are an autopilot's, not replayable.)
+    argvs = {
+        ("bridge" if link and sv.name == "vehicle" else sv.name): Launcher(cfg).command(sv)[3:] for sv in cfg.services
+    }
     rec_args = ["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs)]
     cfg = msgspec.structs.replace(
         cfg, services=[ServiceSpec(name="recorder", module="harpia.replay.recorder", args=rec_args), *cfg.services]
@@ -171,7 +203,7 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
     cfg = msgspec.structs.replace(cfg, launcher=msgspec.structs.replace(cfg.launcher, start_timeout_s=60.0))
     memory: dict[str, float] = {}
     restarts: dict[str, int] = {}
-    with Launcher(cfg, log_dir=os.path.join(args.out, "logs", spec.name)) as launcher:
+    with Launcher(cfg, log_dir=log_dir) as launcher:
         say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
         with _operator_bus(args, endpoint) as bus:
             for name in ("mission/status", "goals/accepted"):

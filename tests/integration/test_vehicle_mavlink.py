@@ -299,3 +299,19 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
             assert abs(px - (x + 60)) < 1.0 and abs(py - (y + 60)) < 1.0
         finally:
             c.close()
+
+
+def test_bridge_is_live_only_once_the_vehicle_is_heard(tmp_path: Path) -> None:
+    """A mission must not start on a bridge with no vehicle behind it (its first command would be
+    refused): the bridge's liveliness token waits for the link and a position."""
+    port = free_udp_port()
+    with (
+        router(log=tmp_path / "router.log") as ep,
+        service_process(bridge_args(ep, port, None), tmp_path / "bridge.log") as bridge,
+        ZenohBus(endpoint=ep) as bus,
+    ):
+        assert bus.wait_for({"uav1/vehicle"}, timeout=3.0) == {"uav1/vehicle"}  # no vehicle yet: not live
+        assert bridge.poll() is None
+        with service_process(sim_args(port, None), tmp_path / "sim.log"):
+            assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0), (tmp_path / "bridge.log").read_text()
+    assert "waiting for the vehicle's link" in (tmp_path / "bridge.log").read_text()

@@ -55,6 +55,7 @@ MAX_SAME_PLANS = 2  # a replan that yields the same plan twice ends the mission
 DETOUR = 1.25  # straight line to a base -> route length, when no route table row applies
 MAX_FAILED_ACTIONS = 3
 MAX_RETURNS = 2  # flights home followed by a replan; the next one ends the mission
+MAX_PING_REFUSALS = 5  # start pings the vehicle may refuse (e.g. no link yet) before we give up
 
 
 @dataclass
@@ -83,6 +84,7 @@ class MissionState:
     expect_req: int = -1
     expect_cmd: int = -1
     ping: int = -1  # the start ping's cmd_id until its CommandDone is in
+    ping_refusals: int = 0  # start pings the vehicle refused; the next telemetry asks again
     counter: int = 0
     replans: int = 0
     same_plans: int = 0
@@ -151,6 +153,11 @@ def step(s: MissionState, topic: str, msg: Any, now: float) -> tuple[MissionStat
         if s.phase == "ready":
             _next_action(s, now, out)
         return s, out
+    if isinstance(msg, CommandAck) and msg.cmd_id == s.ping and not msg.accepted:
+        _ping_refused(s, msg.reason, out)
+        return s, out
+    if isinstance(msg, Telemetry) and s.ping == REPING:
+        _ping(s, out)  # the vehicle speaks again after refusing the ping: ask once more
     if isinstance(msg, PlanningProblem):
         _on_problem(s, msg, out)
     elif isinstance(msg, Plan | PlanFailure):
@@ -192,9 +199,28 @@ def _on_problem(s: MissionState, p: PlanningProblem, out: Out) -> None:
     # Ask the vehicle for its state: every command is answered with a telemetry sample first.
     # The first action waits for the ping's CommandDone (and the telemetry before it), whether the
     # plan or the ping's answer comes first: both orders give the same outputs.
+    _ping(s, out)
+    out.append(_status(s, "planning", f"mission {p.mission.name!r}: {len(s.goals)} goals"))
+
+
+REPING = -2  # s.ping after a refusal: the next telemetry sends a new ping
+
+
+def _ping(s: MissionState, out: Out) -> None:
     s.ping = _next_id(s)
     out.append(("vehicle/command", Hold(cmd_id=s.ping, duration_s=0.0)))
-    out.append(_status(s, "planning", f"mission {p.mission.name!r}: {len(s.goals)} goals"))
+
+
+def _ping_refused(s: MissionState, reason: str, out: Out) -> None:
+    """A refused ping has no CommandDone to wait for: without this the mission waited forever.
+    Ask again when the vehicle next speaks, a bounded number of times."""
+    s.ping_refusals += 1
+    out.append(_log("warning", f"vehicle refused the start ping ({s.ping_refusals}/{MAX_PING_REFUSALS}): {reason}"))
+    if s.ping_refusals >= MAX_PING_REFUSALS:
+        s.ping = -1
+        _finish(s, "aborted", f"vehicle refused the start {s.ping_refusals} times: {reason}", out)
+    else:
+        s.ping = REPING
 
 
 def _on_plan(s: MissionState, m: Plan | PlanFailure, now: float, out: Out) -> None:
@@ -312,7 +338,7 @@ def _next_action(s: MissionState, now: float, out: Out) -> None:
         else:
             _finish(s, "aborted", f"plan ended away from the end base {end!r}", out)
         return
-    if s.ping >= 0 or s.tel is None:
+    if s.ping != -1 or s.tel is None:  # pending, or refused and to be asked again
         s.phase = "ready"  # the ping's answer is not in yet: its arrival resumes us
         return
     _ask_fault(s, list(s.plan.actions[s.index :]), "fault", out)

@@ -193,6 +193,36 @@ def test_plan_before_the_pings_answer_waits_for_it() -> None:
     assert q.battery_pct == 100.0 and q.next_index == 0
 
 
+def test_a_refused_ping_is_asked_again_when_the_vehicle_speaks() -> None:
+    """Seen through the MAVLink bridge: the vehicle refused the first ping (no link yet) and the
+    mission, waiting for a CommandDone that never comes, hung."""
+    d = Driver()
+    ping = _only(d.feed("planning/problem", _problem([Goal(action="take_image", region="region_1")])), Hold)
+    out = d.feed("vehicle/reply", CommandAck(cmd_id=ping.cmd_id, accepted=False, reason="no link to the vehicle"))
+    assert "refused the start ping (1/5): no link to the vehicle" in _only(out, LogMessage).text
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]))
+    assert [m for _, m in d.feed("planning/plan", plan) if not isinstance(m, LogMessage)] == []
+    assert d.s.phase == "ready"  # no state from the vehicle yet: nothing is dispatched
+    again = _only(d.feed("vehicle/telemetry", _tel(0.0, 100.0)), Hold)
+    assert again.cmd_id != ping.cmd_id
+    assert d.feed("vehicle/telemetry", _tel(0.1, 100.0)) == []  # one new ping, not one per sample
+    q = _only(d.feed("vehicle/reply", CommandDone(cmd_id=again.cmd_id, ok=True)), FaultQuery)
+    assert q.battery_pct == 100.0 and q.next_index == 0
+
+
+def test_a_vehicle_that_keeps_refusing_the_ping_ends_the_mission() -> None:
+    d = Driver()
+    ping = _only(d.feed("planning/problem", _problem([Goal(action="take_image", region="region_1")])), Hold)
+    out: list[tuple[str, Any]] = []
+    for i in range(5):
+        out = d.feed("vehicle/reply", CommandAck(cmd_id=ping.cmd_id, accepted=False, reason="motor failure"))
+        if i < 4:
+            ping = _only(d.feed("vehicle/telemetry", _tel(float(i), 100.0)), Hold)
+    summary = _only(out, MissionSummary)
+    assert summary.status == "aborted" and summary.reason == "vehicle refused the start 5 times: motor failure"
+    assert d.s.phase == "done" and d.feed("vehicle/telemetry", _tel(9.0, 100.0)) == []
+
+
 def test_infeasible_initial_problem_is_reported_not_flown() -> None:
     d = Driver()
     _start(d, [Goal(action="take_image", region="region_1")])

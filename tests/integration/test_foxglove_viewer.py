@@ -84,6 +84,20 @@ def test_viewer_reads_and_draws_a_mission(recording: Path, tmp_path: Path) -> No
     assert png.stat().st_size > 50_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_recording_cut_short_still_opens(recording: Path, tmp_path: Path) -> None:
+    """What a recorder killed with -9 leaves (no summary, no index): the viewer reads it
+    sequentially and draws what is there; its only problem is the missing index."""
+    cut = tmp_path / "cut.mcap"
+    data = recording.read_bytes()
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    rc, seen = shot(cut, tmp_path / "cut.png", "--time", "100000")
+    assert rc == 1  # a problem is reported: the missing index
+    problems = str(seen["problems_tab"])
+    assert "This file is unindexed" in problems and "Error" not in problems, problems
+    assert seen["map_has_position"] is True and seen["errors"] == []
+    assert isinstance(seen["map_vector_paths"], int) and seen["map_vector_paths"] > 10
+
+
 def test_a_file_with_nothing_to_draw_fails_the_check(tmp_path: Path) -> None:
     bad = tmp_path / "bad.mcap"
     with bad.open("wb") as f:

@@ -103,7 +103,7 @@ function serve(recording) {
   return new Promise((ok) => server.listen(0, "127.0.0.1", () => ok(server)));
 }
 
-// What the page shows, read from its DOM: the map's drawn features, the plot, the log lines.
+// What the page shows, read from its DOM: the map's drawn features, the plots, the status panel.
 function readPage() {
   const map = document.querySelector(".leaflet-container");
   const waiting = [...document.querySelectorAll("div")].some(
@@ -168,8 +168,9 @@ async function main() {
       self.HARPIA_VIEW = v;
     }, { center: args.center, zoom: args.zoom });
     await page.goto(`${base}/index.html?${query}`);
-    // Bounded wait: until the map has drawn the recording and nothing on the page has changed
-    // for 5 s (the viewer loads the file's blocks progressively), or the timeout passes.
+    // Bounded wait: until nothing on the page has changed for 5 s with the drone on the map (the
+    // viewer loads the file's blocks progressively), or for 15 s without (a file with nothing to
+    // draw), or the timeout passes.
     const deadline = Date.now() + args.timeoutMs;
     let seen = await page.evaluate(readPage);
     let last = "";
@@ -181,7 +182,7 @@ async function main() {
       if (now !== last) {
         last = now;
         stableSince = Date.now();
-      } else if (seen.map_has_position && Date.now() - stableSince > 5000) break;
+      } else if (Date.now() - stableSince > (seen.map_has_position ? 5000 : 15000)) break;
     }
     await page.screenshot({ path: args.out });
     // The data source's Problems tab lists what the viewer could not read (a channel schema it

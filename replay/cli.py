@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import json
 import sys
 from collections.abc import Sequence
 from typing import Any
 
 from harpia.replay.reader import Recording, read_recording
+from harpia.schemas.errors import InputError
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
 
 # Metadata values longer than this (the map's GeoJSON, the mission text) are summarised.
@@ -101,12 +103,26 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ap.add_argument("--check", action="store_true", help="re-run every service core on its recorded inputs")
     ap.add_argument("--plot", default="", metavar="OUT.png", help="draw map, routes, track and battery")
+    ap.add_argument(
+        "--foxglove-layout", default="", metavar="OUT.json", help="write a Foxglove/Lichtblick layout for this file"
+    )
     args = ap.parse_args(argv)
 
     def body() -> int:
         rec = read_recording(args.file)  # bad file: InputError -> exit 2, one line
         if args.check:
             return run_check(args.file, prog)
+        if args.foxglove_layout:
+            from harpia.replay.layout import for_recording
+
+            try:
+                with open(args.foxglove_layout, "w", encoding="utf-8") as f:
+                    json.dump(for_recording(rec), f, indent=2)
+                    f.write("\n")
+            except OSError as e:
+                raise InputError(f"--foxglove-layout {args.foxglove_layout}: {e.strerror}") from None
+            print(f"wrote {args.foxglove_layout}")
+            return 0
         if args.plot:
             from harpia.replay.plot import plot
 

@@ -14,7 +14,7 @@ import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
 
 const here = dirname(fileURLToPath(import.meta.url));
-const layoutFile = join(here, "..", "..", "docs", "foxglove-layout.json");
+const layoutFile = join(here, "..", "..", "replay", "foxglove_layout.json");
 const TYPES = {
   ".html": "text/html",
   ".js": "text/javascript",

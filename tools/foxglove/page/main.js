@@ -1,7 +1,7 @@
 // Mounts Foxglove Studio's App (studio-base) the way its own web shell does, with in-memory
 // settings and one layout, and opens the recording named in the URL (?ds=remote-file&ds.url=...).
-// The layout is docs/foxglove-layout.json (served as /layout.json): the file a user imports in
-// Foxglove or Lichtblick (Layouts -> Import from file).
+// The layout is replay/foxglove_layout.json (served as /layout.json), the one `harpia replay FILE
+// --foxglove-layout OUT.json` writes for a user to import (Layouts -> Import from file).
 /* global React, ReactDOM */
 (function () {
   "use strict";

@@ -78,8 +78,8 @@ def _start(d: Driver, goals: list[Goal], events: list[GoalEvent] | None = None) 
     d.feed("vehicle/reply", CommandDone(cmd_id=ping.cmd_id, ok=True))
 
 
-def test_full_action_cycle_take_image_then_home() -> None:
-    d = Driver()
+def _image_mission(d: Driver) -> tuple[FaultQuery, Plan]:
+    """One photo of region_1 from base_1 started, its 3-action plan in: the first fault query."""
     _start(d, [Goal(action="take_image", region="region_1")])
     plan = _plan(
         "P1",
@@ -88,7 +88,13 @@ def test_full_action_cycle_take_image_then_home() -> None:
         ("take_image", ["region_1"]),
         ("go_to_base", ["region_1", "base_1"]),
     )
-    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    q: FaultQuery = _only(d.feed("planning/plan", plan), FaultQuery)
+    return q, plan
+
+
+def test_full_action_cycle_take_image_then_home() -> None:
+    d = Driver()
+    q, plan = _image_mission(d)
     assert q.next_index == 0 and len(q.remaining) == 3 and q.battery_pct == 100.0
     out = d.feed(
         "fault/decision",
@@ -148,15 +154,7 @@ def test_full_action_cycle_take_image_then_home() -> None:
 
 def test_replan_uses_the_fault_estimate_and_same_plan_twice_returns() -> None:
     d = Driver()
-    _start(d, [Goal(action="take_image", region="region_1")])
-    plan = _plan(
-        "P1",
-        "m.p0",
-        ("go_to", ["base_1", "region_1"]),
-        ("take_image", ["region_1"]),
-        ("go_to_base", ["region_1", "base_1"]),
-    )
-    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    q, plan = _image_mission(d)
     out = d.feed(
         "fault/decision",
         _decision(

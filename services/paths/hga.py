@@ -20,7 +20,7 @@ from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult, polyline_length
 from harpia.services.paths.smooth import refine
-from harpia.services.paths.visgraph import endpoints, finish, graph_for
+from harpia.services.paths.visgraph import finish, graph_for, search_ends
 
 NAME = "hga"
 
@@ -87,12 +87,10 @@ def plan(
     seeded: float = 0.4,
     **options: object,
 ) -> RouteResult:
-    ends = endpoints(cmodel, origin_xy, dest_xy)
-    if isinstance(ends, NoRoute):
-        return NoRoute(ends.reason, NAME)
+    ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
+    if not isinstance(ends, tuple):
+        return ends
     o_xy, d_xy, head, tail = ends
-    if cmodel.segment_ok(o_xy, d_xy):
-        return finish(cmodel, head, [o_xy, d_xy], tail, NAME)
     o, d = np.asarray(o_xy, dtype=np.float64), np.asarray(d_xy, dtype=np.float64)
     corners = graph_for(cmodel).nodes
     minx, miny, maxx, maxy = cmodel.boundary.bounds

@@ -28,7 +28,7 @@ from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult
 from harpia.services.paths.smooth import refine
-from harpia.services.paths.visgraph import endpoints, finish, graph_for
+from harpia.services.paths.visgraph import finish, graph_for, search_ends
 from scipy.special import ndtr
 
 NAME = "pfp"
@@ -152,12 +152,10 @@ def plan(
     **options: object,
 ) -> RouteResult:
     """rng unused: the field and the search are deterministic."""
-    ends = endpoints(cmodel, origin_xy, dest_xy)
-    if isinstance(ends, NoRoute):
-        return NoRoute(ends.reason, NAME)
+    ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
+    if not isinstance(ends, tuple):
+        return ends
     o, d, head, tail = ends
-    if cmodel.segment_ok(o, d):
-        return finish(cmodel, head, [o, d], tail, NAME)
     f = field_for(cmodel, sigma_m, delta, cells)
     a, b = f.attach(cmodel, o), f.attach(cmodel, d)
     if a is None or b is None:

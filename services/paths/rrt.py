@@ -18,7 +18,7 @@ from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult, polyline_length
 from harpia.services.paths.smooth import refine
-from harpia.services.paths.visgraph import endpoints, finish, graph_for
+from harpia.services.paths.visgraph import finish, graph_for, search_ends
 
 NAME = "rrt"
 
@@ -127,12 +127,10 @@ def plan(
     step_m: float | None = None,
     **options: object,
 ) -> RouteResult:
-    ends = endpoints(cmodel, origin_xy, dest_xy)
-    if isinstance(ends, NoRoute):
-        return NoRoute(ends.reason, NAME)
+    ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
+    if not isinstance(ends, tuple):
+        return ends
     o, d, head, tail = ends
-    if cmodel.segment_ok(o, d):
-        return finish(cmodel, head, [o, d], tail, NAME)
     minx, miny, maxx, maxy = cmodel.boundary.bounds
     step = step_m if step_m is not None else max(math.hypot(maxx - minx, maxy - miny) / 12.0, 1.0)
     corners = graph_for(cmodel).nodes

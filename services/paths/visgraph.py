@@ -164,6 +164,20 @@ def shortest_length(cmodel: CollisionModel, origin_xy: XY, dest_xy: XY) -> float
     return r.length_m if isinstance(r, Route) else math.inf
 
 
+def search_ends(
+    cmodel: CollisionModel, origin: XY, dest: XY, name: str
+) -> tuple[XY, XY, list[XY], list[XY]] | RouteResult:
+    """What a search planner (rrt, hga, pfp) starts from: the free ends and escape legs, or, when
+    there is nothing to search, the answer itself (no route, or the straight segment)."""
+    ends = endpoints(cmodel, origin, dest)
+    if isinstance(ends, NoRoute):
+        return NoRoute(ends.reason, name)
+    o, d, head, tail = ends
+    if cmodel.segment_ok(o, d):
+        return finish(cmodel, head, [o, d], tail, name)
+    return ends
+
+
 def finish(cmodel: CollisionModel, head: list[XY], mid: list[XY], tail: list[XY], name: str) -> RouteResult:
     """Escape legs + a planner's free path -> a Route, validated once more (never an invalid one)."""
     pts = dedupe([*head, *mid, *tail])

@@ -110,3 +110,10 @@ def service_process(args: list[str], log: Path | None = None) -> Iterator[subpro
         stop_process(p)
         if log is not None and not isinstance(out, int):
             out.close()
+
+
+def harpia_cli(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
+    """`python -m harpia ARGS` as a user runs it, output captured; bounded by `timeout`."""
+    return subprocess.run(
+        [sys.executable, "-m", "harpia", *args], capture_output=True, text=True, timeout=timeout, check=False
+    )

@@ -17,7 +17,7 @@ from harpia.schemas.goals import GoalAck, GoalAdd, MissionStart
 from harpia.schemas.missionfile import load_mission
 from harpia.schemas.topics import topic
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import harpia_cli, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "campus_2goals.json"
@@ -74,25 +74,17 @@ def test_goals_added_and_removed_in_flight(mesh: str) -> None:
 
 
 def test_no_mesh_is_exit_4_in_one_line() -> None:
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "harpia",
-            "goals",
-            "add",
-            "--region",
-            "region_1",
-            "--action",
-            "take_image",
-            "--endpoint",
-            "tcp/127.0.0.1:9",
-            "--timeout",
-            "1",
-        ],
-        capture_output=True,
-        text=True,
+    p = harpia_cli(
+        "goals",
+        "add",
+        "--region",
+        "region_1",
+        "--action",
+        "take_image",
+        "--endpoint",
+        "tcp/127.0.0.1:9",
+        "--timeout",
+        "1",
         timeout=60,
-        check=False,
     )
     assert p.returncode == 4 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from harpia.replay.reader import read_recording
 from harpia.schemas.telemetry import Telemetry, VehicleEvent
 from harpia.schemas.vehicle import CommandDone
+from harpia.services.mesh.testing import harpia_cli
 
 pytestmark = pytest.mark.integration
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
@@ -19,26 +18,18 @@ MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 def test_mission_survives_a_long_link_loss(tmp_path: Path) -> None:
     faults = tmp_path / "link.json"
     faults.write_text(json.dumps({"name": "link loss", "faults": [{"kind": "link_loss", "t": 300, "duration_s": 120}]}))
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "harpia",
-            "run",
-            "--map",
-            "campus",
-            "--mission",
-            str(MISSIONS / "campus_6goals.json"),
-            "--faults",
-            str(faults),
-            "--out",
-            str(tmp_path / "out"),
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
+    p = harpia_cli(
+        "run",
+        "--map",
+        "campus",
+        "--mission",
+        str(MISSIONS / "campus_6goals.json"),
+        "--faults",
+        str(faults),
+        "--out",
+        str(tmp_path / "out"),
+        "--json",
         timeout=60,
-        check=False,
     )
     assert p.stdout, p.stderr[-2000:]
     s = json.loads(p.stdout)

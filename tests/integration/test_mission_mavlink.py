@@ -11,21 +11,14 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from harpia.services.mesh.testing import harpia_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = str(ROOT / "tests" / "missions" / "campus_2goals.json")
 SPEEDUP = "100"
-
-
-def harpia(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "harpia", *args], capture_output=True, text=True, timeout=timeout, check=False
-    )
 
 
 def mavlink_sims() -> list[int]:
@@ -44,7 +37,7 @@ def mavlink_sims() -> list[int]:
 
 
 def fly(out: Path, *extra: str) -> dict[str, object]:
-    p = harpia("run", "--map", "campus", "--mission", MISSION, "--out", str(out), "--json", "--quiet", *extra)
+    p = harpia_cli("run", "--map", "campus", "--mission", MISSION, "--out", str(out), "--json", "--quiet", *extra)
     assert p.returncode == 0, p.stderr[-3000:]
     summary: dict[str, object] = json.loads(p.stdout)
     return summary
@@ -60,7 +53,7 @@ def test_mission_through_the_bridge_matches_the_simulator(tmp_path: Path) -> Non
     assert abs(d_mav - d_sim) / d_sim < 0.15, (d_mav, d_sim)
     assert not mavlink_sims(), "harpia sim left running"
 
-    check = harpia("replay", str(bridged["mcap"]), "--check", timeout=120.0)
+    check = harpia_cli("replay", str(bridged["mcap"]), "--check", timeout=120.0)
     assert check.returncode == 0, check.stdout + check.stderr
     lines = check.stdout.splitlines()
     assert "uav1/mission   skipped: fed by a live vehicle through the MAVLink bridge" in lines
@@ -79,7 +72,7 @@ def test_mission_through_the_bridge_matches_the_simulator(tmp_path: Path) -> Non
 def test_bad_mavlink_options_are_refused_before_anything_starts(
     tmp_path: Path, extra: tuple[str, ...], fault: str
 ) -> None:
-    p = harpia("run", "--map", "campus", "--mission", MISSION, "--out", str(tmp_path), *extra, timeout=60.0)
+    p = harpia_cli("run", "--map", "campus", "--mission", MISSION, "--out", str(tmp_path), *extra, timeout=60.0)
     assert p.returncode == 2, p.stderr
     assert fault in p.stderr and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not list(tmp_path.glob("*.mcap"))

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,16 +16,11 @@ import jsonschema
 import msgspec
 import pytest
 from harpia.replay.reader import read_recording
+from harpia.services.mesh.testing import harpia_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
 CONTRACT = json.loads((ROOT / "fixtures" / "contracts" / "run-summary.schema.json").read_text())
-
-
-def harpia(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "harpia", *args], capture_output=True, text=True, timeout=timeout, check=False
-    )
 
 
 def _strip(obj: object) -> object:
@@ -53,7 +46,7 @@ def two_runs(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, object]
     runs = []
     for i in range(2):
         out = tmp_path_factory.mktemp(f"run{i}")
-        p = harpia(
+        p = harpia_cli(
             "run",
             "--map",
             "campus",
@@ -91,7 +84,7 @@ def test_same_inputs_and_seed_give_the_same_recorded_payloads(two_runs: list[dic
 
 
 def test_each_recording_passes_the_replay_check(two_runs: list[dict[str, object]]) -> None:
-    p = harpia("replay", str(two_runs[1]["mcap"]), "--check")
+    p = harpia_cli("replay", str(two_runs[1]["mcap"]), "--check")
     assert p.returncode == 0, p.stdout + p.stderr
     assert "replay check passed" in p.stdout and "uav1/mission" in p.stdout
 
@@ -107,7 +100,7 @@ def test_each_recording_passes_the_replay_check(two_runs: list[dict[str, object]
 )
 def test_bad_input_exits_2_in_one_line_before_anything_starts(tmp_path: Path, args: list[str], words: str) -> None:
     t0 = time.monotonic()
-    p = harpia("run", *args, "--out", str(tmp_path / "out"))
+    p = harpia_cli("run", *args, "--out", str(tmp_path / "out"))
     assert p.returncode == 2 and "Traceback" not in p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], p.stderr
@@ -128,7 +121,7 @@ def test_an_infeasible_mission_is_reported_before_take_off(tmp_path: Path) -> No
             }
         )
     )
-    p = harpia("run", "--map", "farm", "--mission", str(mission), "--out", str(tmp_path), "--json")
+    p = harpia_cli("run", "--map", "farm", "--mission", str(mission), "--out", str(tmp_path), "--json")
     assert p.returncode == 3, p.stderr[-1000:]
     s = json.loads(p.stdout)
     jsonschema.validate(s, CONTRACT)

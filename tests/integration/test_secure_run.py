@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from harpia.services.mesh.testing import harpia_cli
+
 ROOT = Path(__file__).resolve().parent.parent.parent
 MISSION = ROOT / "tests" / "missions" / "campus_2goals.json"
 
@@ -47,28 +49,20 @@ def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> No
         capture_output=True,
         timeout=60,
     )
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "harpia",
-            "run",
-            "--map",
-            "campus",
-            "--mission",
-            str(MISSION),
-            "--secure",
-            str(conf),
-            "--endpoint",
-            endpoint,
-            "--out",
-            str(tmp_path / "runs"),
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
+    p = harpia_cli(
+        "run",
+        "--map",
+        "campus",
+        "--mission",
+        str(MISSION),
+        "--secure",
+        str(conf),
+        "--endpoint",
+        endpoint,
+        "--out",
+        str(tmp_path / "runs"),
+        "--json",
         timeout=180,
-        check=False,
     )
     assert p.returncode == 0, p.stderr[-2000:]
     s = json.loads(p.stdout)
@@ -77,24 +71,16 @@ def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> No
 
 
 def test_secure_run_without_an_endpoint_is_bad_input(tmp_path: Path) -> None:
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "harpia",
-            "run",
-            "--map",
-            "campus",
-            "--mission",
-            str(MISSION),
-            "--secure",
-            str(tmp_path),
-            "--out",
-            str(tmp_path / "runs"),
-        ],
-        capture_output=True,
-        text=True,
+    p = harpia_cli(
+        "run",
+        "--map",
+        "campus",
+        "--mission",
+        str(MISSION),
+        "--secure",
+        str(tmp_path),
+        "--out",
+        str(tmp_path / "runs"),
         timeout=60,
-        check=False,
     )
     assert p.returncode == 2 and "--endpoint" in p.stderr and "Traceback" not in p.stderr

@@ -14,6 +14,7 @@ from harpia.services.mesh.testing import harpia_cli
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 MISSION = ROOT / "tests" / "missions" / "campus_2goals.json"
+RUN = ("run", "--map", "campus", "--mission", str(MISSION))  # the mission both tests fly
 
 
 def _free_port() -> int:
@@ -50,11 +51,7 @@ def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> No
         timeout=60,
     )
     p = harpia_cli(
-        "run",
-        "--map",
-        "campus",
-        "--mission",
-        str(MISSION),
+        *RUN,
         "--secure",
         str(conf),
         "--endpoint",
@@ -72,11 +69,7 @@ def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> No
 
 def test_secure_run_without_an_endpoint_is_bad_input(tmp_path: Path) -> None:
     p = harpia_cli(
-        "run",
-        "--map",
-        "campus",
-        "--mission",
-        str(MISSION),
+        *RUN,
         "--secure",
         str(tmp_path),
         "--out",

@@ -6,17 +6,25 @@ order through the same runner code (`Service.receive`), and what it publishes is
 what it published in flight (messages whose `src` is that service), payload for payload, fields
 named `wall_*` excepted (wall-clock measurements). The first difference names the service,
 topic, sequence number and field; the exit status is then 1.
+
+Payloads compare exactly when the recording's `environment` metadata matches this process's;
+otherwise the differing versions are printed and floats compare within a relative tolerance
+(replay/compare.py), everything discrete still exactly. `--exact` and `--tolerance R` override.
 """
 
 from __future__ import annotations
 
 import importlib
 import json
+import math
 import sys
 from dataclasses import dataclass
 from typing import Any
 
 import msgspec
+from harpia.replay.compare import DEFAULT_REL, Tolerance, first_diff
+from harpia.replay.environment import RECORD as ENV_RECORD
+from harpia.replay.environment import differences, environment
 from harpia.replay.reader import Recorded, Recording, read_recording
 from harpia.schemas.errors import InputError
 from harpia.schemas.topics import BY_NAME
@@ -94,26 +102,6 @@ def _strip(obj: Any) -> Any:
     return obj
 
 
-def _first_diff(a: Any, b: Any, path: str = "$") -> tuple[str, Any, Any] | None:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            if k not in a or k not in b:
-                return (f"{path}.{k}", a.get(k), b.get(k))
-            d = _first_diff(a[k], b[k], f"{path}.{k}")
-            if d:
-                return d
-        return None
-    if isinstance(a, list) and isinstance(b, list):
-        for i, (x, y) in enumerate(zip(a, b, strict=False)):
-            d = _first_diff(x, y, f"{path}[{i}]")
-            if d:
-                return d
-        if len(a) != len(b):
-            return (f"{path} (length)", len(a), len(b))
-        return None
-    return None if a == b else (path, a, b)
-
-
 def _service_argv(rec: Recording) -> dict[str, list[str]]:
     raw = rec.metadata.get(META_RECORD, {}).get(META_KEY)
     if not raw:
@@ -136,7 +124,9 @@ def build_service(name: str, argv: list[str]) -> Service[Any]:
     return Service(name=name, inputs=list(spec.inputs), step=step, state=state)
 
 
-def check_service(rec: Recording, name: str, argv: list[str], uav: str) -> tuple[int, Difference | None]:
+def check_service(
+    rec: Recording, name: str, argv: list[str], uav: str, tol: Tolerance | None = None
+) -> tuple[int, Difference | None]:
     svc = build_service(name, argv)
     bus = CaptureBus(uav=uav)
     inputs = set(svc.inputs)
@@ -155,7 +145,7 @@ def check_service(rec: Recording, name: str, argv: list[str], uav: str) -> tuple
         got = [_strip(msgspec.json.decode(p)) for p in replayed.get(topic_name, [])]
         want = [_strip(msgspec.json.decode(m.payload)) for m in sorted(recorded.get(topic_name, []), key=_seq)]
         for w, g in zip(want, got, strict=False):
-            d = _first_diff(w, g)
+            d = first_diff(w, g, tol)
             if d:
                 return compared, Difference(name, topic_name, int(w.get("seq", -1)), d[0], d[1], d[2])
             compared += 1
@@ -176,13 +166,47 @@ def _seq(m: Recorded) -> int:
     return int(msgspec.json.decode(m.payload).get("seq", 0))
 
 
-def run_check(path: str, out: Any = sys.stdout) -> int:
-    rec = read_recording(path)
+def comparison_mode(rec: Recording, exact: bool, tolerance: float | None, out: Any) -> Tolerance | None:
+    """Exact where the recording was made (or when asked); else floats within a tolerance.
+
+    Prints why: the versions that differ, one line each, and the tolerance used."""
+    recorded = rec.metadata.get(ENV_RECORD)
+    diffs = differences(recorded, environment()) if recorded is not None else []
+    if recorded is None:
+        print(f"{rec.path}: the recording does not say what environment made it", file=out)
+    for line in diffs:
+        print(f"environment differs: {line}", file=out)
+    if exact:
+        print("comparing exactly (--exact)", file=out)
+        return None
+    if tolerance is None and recorded is not None and not diffs:
+        print("same environment as the recording: comparing exactly", file=out)
+        return None
+    tol = Tolerance(rel=DEFAULT_REL if tolerance is None else tolerance)
+    why = (
+        "--tolerance" if tolerance is not None else "unknown environment" if recorded is None else "another environment"
+    )
+    print(
+        f"{why}: comparing floats within relative {tol.rel:g} (absolute floor {tol.abs_floor:g}); "
+        "everything else exactly",
+        file=out,
+    )
+    return tol
+
+
+def run_check(path: str, out: Any = sys.stdout, exact: bool = False, tolerance: float | None = None) -> int:
+    return check_recording(read_recording(path), out, exact, tolerance)
+
+
+def check_recording(rec: Recording, out: Any = sys.stdout, exact: bool = False, tolerance: float | None = None) -> int:
+    """`run_check` on a recording already read: 0 when every core gave what it gave, else 1."""
+    if tolerance is not None and not (math.isfinite(tolerance) and 0 <= tolerance < 1):
+        raise InputError(f"--tolerance {tolerance}: must be a relative tolerance in [0, 1)")
     if not rec.complete:
-        print(f"{path}: recording is truncated ({rec.truncation}); checking what is there", file=sys.stderr)
+        print(f"{rec.path}: recording is truncated ({rec.truncation}); checking what is there", file=sys.stderr)
     services = _service_argv(rec)
+    tol = comparison_mode(rec, exact, tolerance, out)
     uavs = rec.uavs() or ["uav1"]
-    worst = 0
     for uav in uavs:
         for name in SERVICES:
             if name not in services:
@@ -190,14 +214,14 @@ def run_check(path: str, out: Any = sys.stdout) -> int:
             if BRIDGE in services and LIVE_VEHICLE_TOPICS & set(SERVICES[name].inputs):
                 print(f"{uav}/{name:<9} skipped: fed by a live vehicle through the MAVLink bridge", file=out)
                 continue
-            n, diff = check_service(rec, name, services[name], uav)
+            n, diff = check_service(rec, name, services[name], uav, tol)
             if diff is not None:
                 print(f"replay check FAILED: {diff}", file=out)
                 return 1
-            print(f"{uav}/{name:<9} {n:6d} messages identical", file=out)
-            worst = max(worst, 0)
+            same = "identical" if tol is None else "within tolerance"
+            print(f"{uav}/{name:<9} {n:6d} messages {same}", file=out)
     print("replay check passed", file=out)
-    return worst
+    return 0
 
 
 def known_topics() -> list[str]:

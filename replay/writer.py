@@ -16,6 +16,8 @@ from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
 from typing import IO, Any
 
+from harpia.replay.environment import RECORD as ENV_RECORD
+from harpia.replay.environment import environment
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import InputError
 from harpia.schemas.jsonschema import foxglove_schema
@@ -233,7 +235,8 @@ def recording_metadata(
 ) -> dict[str, dict[str, str]]:
     """The metadata records that make a recording self-describing (DESIGN.md §3).
 
-    `harpia`: software version, uav, seed, health and the extra KEY=VALUE pairs; `map`: the
+    `harpia`: software version, uav, seed, health and the extra KEY=VALUE pairs; `environment`:
+    Python, platform and the versions of the numeric libraries (replay/environment.py); `map`: the
     GeoJSON as written on disk; `mission`: the mission file's text; `drone`: the profile as JSON.
     """
     head = {"version": software_version(), "uav": uav, "seed": str(seed)}
@@ -243,7 +246,7 @@ def recording_metadata(
         if k in head:
             raise InputError(f"--meta {k}: reserved metadata key")
         head[k] = v
-    out: dict[str, dict[str, str]] = {"harpia": head}
+    out: dict[str, dict[str, str]] = {"harpia": head, ENV_RECORD: environment()}
     if map_geojson is not None:
         out["map"] = {"name": map_name, "geojson": json.dumps(map_geojson, separators=(",", ":"))}
     if mission_json:

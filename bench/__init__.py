@@ -19,6 +19,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "recorder": ("harpia.replay.bench", "MCAP recorder throughput"),
     "fleet": ("harpia.services.mission.fleet", "several drones on one mesh: the load test"),
     "selector": ("harpia.services.mission.selector_effect", "path-planner selector at mission level"),
+    "startup": ("harpia.bench.startup", "fresh-process start-up: --help, plan, path, planning service"),
 }
 
 
@@ -33,8 +34,15 @@ def main(argv: list[str], prog: str) -> int:
         print(f"{prog}: error: unknown benchmark {argv[0]!r} (one of {', '.join(BENCHES)})", file=sys.stderr)
         return 2
     sys.argv = [f"{prog} {argv[0]}", *argv[1:]]
+    from harpia.schemas.errors import HarpiaError
+
     try:
         runpy.run_module(entry[0], run_name="__main__", alter_sys=True)
     except SystemExit as e:
         return int(e.code or 0) if not isinstance(e.code, str) else 1
+    except HarpiaError as e:
+        # A benchmark module runs without `guarded`: e.g. its report cannot be written (full
+        # disk) after the run. One line and the error's exit status, not a traceback.
+        print(f"{prog} {argv[0]}: error: {e}", file=sys.stderr)
+        return e.exit_code
     return 0

@@ -32,6 +32,7 @@ from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import topic
 from harpia.services.mesh.cli import ArgParser, guarded
+from harpia.services.mesh.outpaths import check_outputs, make_out_dir, writing_below
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 # The values of LogMessage.level (schemas/mission.py).
@@ -401,6 +402,7 @@ def main(argv: list[str] | None = None, prog: str = "harpia up") -> int:
     args = ap.parse_args(argv)
 
     def body() -> int:
+        check_outputs(args, dirs=["--log-dir"])
         cfg = load_config(args.config)
         overrides: dict[str, Any] = {}
         for key in ("map", "drone", "health", "seed"):
@@ -409,7 +411,11 @@ def main(argv: list[str] | None = None, prog: str = "harpia up") -> int:
         for key in ("uav", "endpoint"):
             if getattr(args, key) is not None:
                 overrides[f"mesh.{key}"] = getattr(args, key)
-        return up(Launcher(cfg, args.log_dir, overrides), cfg.launcher.start_timeout_s)
+        if args.log_dir is None:
+            return up(Launcher(cfg, None, overrides), cfg.launcher.start_timeout_s)
+        make_out_dir("--log-dir", args.log_dir)
+        with writing_below("--log-dir", args.log_dir):  # e.g. DIR/<name>.log is a folder
+            return up(Launcher(cfg, args.log_dir, overrides), cfg.launcher.start_timeout_s)
 
     rc: int = guarded(prog, body)
     return rc

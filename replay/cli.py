@@ -6,16 +6,14 @@ Prints a table (count, first/last sim time, rate) and says whether the file was 
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import json
 import sys
 from collections.abc import Sequence
 from typing import Any
 
 from harpia.replay.reader import Recording, read_recording
-from harpia.schemas.errors import InputError
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.outpaths import atomic_write_text, check_outputs
 
 # Metadata values longer than this (the map's GeoJSON, the mission text) are summarised.
 _SHORT = 120
@@ -81,46 +79,45 @@ def print_table(s: dict[str, Any]) -> None:
         print(f"{c['key']:<{w}}  {c['count']:>8}  {c['first_s']:>10.3f}  {c['last_s']:>10.3f}  {c['rate_hz']:>9.3f}")
 
 
-# --- the --check hook (the lead's replay checker) ------------------------------------------------
-CHECK_MODULE = "harpia.replay.check"
-
-
-def run_check(path: str, prog: str) -> int:
-    """Delegates to harpia.replay.check.run_check(path) -> int when that module exists."""
-    if importlib.util.find_spec(CHECK_MODULE) is None:
-        print(f"{prog}: error: replay check not available", file=sys.stderr)
-        return 2
-    rc: int = importlib.import_module(CHECK_MODULE).run_check(path)
-    return rc
-
-
-# -------------------------------------------------------------------------------------------------
-
-
 def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
     ap = ArgParser(prog=prog, description="what a recording holds; --check re-runs the service cores on it")
     ap.add_argument("file", help="an MCAP recording")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ap.add_argument("--check", action="store_true", help="re-run every service core on its recorded inputs")
+    ap.add_argument(
+        "--exact", action="store_true", help="with --check: compare floats exactly even in another environment"
+    )
+    ap.add_argument(
+        "--tolerance",
+        type=float,
+        default=None,
+        metavar="R",
+        help="with --check: compare floats within relative tolerance R (default exact in the recording's "
+        "environment, 1e-9 elsewhere)",
+    )
     ap.add_argument("--plot", default="", metavar="OUT.png", help="draw map, routes, track and battery")
     ap.add_argument(
         "--foxglove-layout", default="", metavar="OUT.json", help="write a Foxglove/Lichtblick layout for this file"
     )
     args = ap.parse_args(argv)
+    if (args.exact or args.tolerance is not None) and not args.check:
+        ap.error("--exact and --tolerance go with --check")
+    if args.exact and args.tolerance is not None:
+        ap.error("--exact and --tolerance exclude each other")
 
     def body() -> int:
+        # Into an existing folder only, as ever (a typo in the folder is not silently made).
+        check_outputs(args, files=["--plot", "--foxglove-layout"], parents=False)
         rec = read_recording(args.file)  # bad file: InputError -> exit 2, one line
         if args.check:
-            return run_check(args.file, prog)
+            from harpia.replay.check import run_check
+
+            return run_check(args.file, exact=args.exact, tolerance=args.tolerance)
         if args.foxglove_layout:
             from harpia.replay.layout import for_recording
 
-            try:
-                with open(args.foxglove_layout, "w", encoding="utf-8") as f:
-                    json.dump(for_recording(rec), f, indent=2)
-                    f.write("\n")
-            except OSError as e:
-                raise InputError(f"--foxglove-layout {args.foxglove_layout}: {e.strerror}") from None
+            text = json.dumps(for_recording(rec), indent=2) + "\n"
+            atomic_write_text("--foxglove-layout", args.foxglove_layout, text, parents=False)
             print(f"wrote {args.foxglove_layout}")
             return 0
         if args.plot:

@@ -14,6 +14,7 @@ import msgspec
 from harpia.replay.reader import Recording
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import map_from_geojson
+from harpia.services.mesh.outpaths import atomic_path
 
 
 def plot(rec: Recording, out: str) -> str:
@@ -65,6 +66,22 @@ def plot(rec: Recording, out: str) -> str:
     bx.axhline(20.0, color="orange", linestyle=":", linewidth=1)
     bx.set(xlabel="simulated time (min)", ylabel="battery (%)", ylim=(0, 102), title="Battery")
     fig.tight_layout()
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
+    try:
+        fmt = _format(out)
+        # A temporary file then a rename: a full disk leaves no half-drawn PNG behind.
+        with atomic_path("--plot", out, parents=False) as tmp:
+            fig.savefig(tmp, dpi=100, format=fmt)
+    finally:
+        plt.close(fig)
     return out
+
+
+def _format(out: str) -> str:
+    """The image format savefig would take from `out`'s extension (the temporary name's is not
+    the target's when the target is a device such as /dev/stdout); unknown: InputError."""
+    from matplotlib.figure import Figure
+
+    ext = out.rpartition(".")[2].lower() if "." in out.rpartition("/")[2] else "png"
+    if ext not in Figure().canvas.get_supported_filetypes():
+        raise InputError(f"--plot {out}: unknown image format {ext!r} (png, svg, pdf, ...)")
+    return ext

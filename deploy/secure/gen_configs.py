@@ -23,6 +23,7 @@ from pathlib import Path
 from harpia.deploy.secure.acl import IDENTITIES, Commented, access_control, plain
 from harpia.schemas.errors import InputError
 from harpia.services.mesh.cli import ArgParser, guarded
+from harpia.services.mesh.outpaths import atomic_write_text, check_out_dir, check_outputs, make_out_dir
 
 HERE = Path(__file__).parent
 ROUTER_TEMPLATE = HERE / "router.template.json5"
@@ -99,8 +100,7 @@ def generate(
             raise InputError(f"--uav {u!r}: letters, digits, _ and - only")
     if not certs.is_dir():
         raise InputError(f"--certs {certs}: not a directory")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a directory")
+    check_out_dir("--out", str(out))
     ca = _need(certs / "ca.pem")
     router_values = {
         "LISTEN": json.dumps([listen or endpoint]),
@@ -122,11 +122,11 @@ def generate(
         texts[ident.name] = render(client_template, values)
     for name, text in texts.items():
         check(text, f"{name}.json5")
-    out.mkdir(parents=True, exist_ok=True)
+    make_out_dir("--out", str(out))
     written = []
     for name, text in texts.items():
         path = out / f"{name}.json5"
-        path.write_text(text)
+        atomic_write_text("--out", str(path), text)  # a full disk leaves no half config
         written.append(path)
     return written
 
@@ -145,6 +145,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia-secure-configs")
     args = ap.parse_args(argv)
 
     def body() -> int:
+        check_outputs(args, dirs=["--out"])
         files = generate(
             Path(args.certs),
             Path(args.out),

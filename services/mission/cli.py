@@ -30,6 +30,7 @@ from harpia.schemas.missionfile import load_mission, parse_mission
 from harpia.schemas.topics import topic
 from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.outpaths import check_outputs, make_out_dir, os_error, writing_below
 from harpia.services.mission import mavlink_run
 
 DEMO_MISSION = "demo_mission.json"
@@ -82,7 +83,12 @@ def main(argv: list[str], prog: str) -> int:
     ap = ArgParser(prog=f"{prog} {cmd}", description=__doc__.splitlines()[0])
     add_run_args(ap, demo)
     args = ap.parse_args(argv[1:])
-    return guarded(f"{prog} {cmd}", lambda: run(args, demo))
+
+    def body() -> int:
+        check_outputs(args, dirs=["--out"])  # before the mesh starts, not after the flight
+        return run(args, demo)
+
+    return guarded(f"{prog} {cmd}", body)
 
 
 def _validate(args: argparse.Namespace, demo: bool) -> tuple[Any, Any, MissionSpec, str, str]:
@@ -149,20 +155,24 @@ def _services(args: argparse.Namespace, spec: MissionSpec, link: str = "") -> li
 def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Fly one mission over a fresh mesh; the summary (DESIGN.md §4 fields)."""
     _, _, spec, map_arg, mission_path = _validate(args, demo)
-    os.makedirs(args.out, exist_ok=True)
+    make_out_dir("--out", args.out)
     mcap = os.path.abspath(os.path.join(args.out, f"{spec.name}-h{args.health:g}-s{args.seed}.mcap"))
     # A new run replaces an old recording of the same name (the recorder treats an existing
     # file as its own earlier part, after a restart).
-    for stale in [p for p in [mcap, *glob.glob(mcap[: -len(".mcap")] + ".*.mcap")] if os.path.exists(p)]:
-        os.unlink(stale)
+    for stale in [p for p in [mcap, *glob.glob(mcap[: -len(".mcap")] + ".*.mcap")] if os.path.lexists(p)]:
+        try:
+            os.unlink(stale)
+        except OSError as e:
+            raise os_error("--out", args.out, e) from None
     if args.secure and not args.endpoint:
         raise InputError("--secure: give the --endpoint the configs were generated for (tls/HOST:PORT)")
     endpoint = args.endpoint or f"tcp/127.0.0.1:{_free_port()}"
     log_dir = os.path.join(args.out, "logs", spec.name)
-    if not mavlink_run.wanted(args):
-        return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, "", on_started)
-    with mavlink_run.vehicle_link(args, map_arg, spec.start, log_dir) as link:
-        return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, link, on_started)
+    with writing_below("--out", args.out):  # the services' logs go below --out too
+        if not mavlink_run.wanted(args):
+            return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, "", on_started)
+        with mavlink_run.vehicle_link(args, map_arg, spec.start, log_dir) as link:
+            return _fly(args, spec, map_arg, mission_path, mcap, endpoint, log_dir, link, on_started)
 
 
 def _fly(

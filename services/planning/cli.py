@@ -23,6 +23,7 @@ from harpia.schemas.geo import resolve_map
 from harpia.schemas.missionfile import load_mission
 from harpia.schemas.planning import Plan, PlanningProblem
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.outpaths import atomic_path, check_outputs, make_out_dir
 from harpia.services.planning.portfolio import ENGINES, solve
 from harpia.services.planning.problem import problem_from_mission
 
@@ -62,17 +63,18 @@ def emit_pddl(problem: PlanningProblem, out_dir: str) -> list[str]:
     from harpia.services.planning.problem import instance
     from unified_planning.io import PDDLWriter
 
-    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise InputError(f"--emit-pddl {out_dir}: not a directory")
-    os.makedirs(out_dir, exist_ok=True)
+    make_out_dir("--emit-pddl", out_dir)
     writer = PDDLWriter(build(instance(problem)).problem)
     paths = [os.path.join(out_dir, "domain.pddl"), os.path.join(out_dir, "problem.pddl")]
     with warnings.catch_warnings():
         # Route lengths with 16 significant digits print rounded to the writer's precision:
         # exact to ~1e-12 m, fine for inspection (the planner never reads these files).
         warnings.filterwarnings("ignore", message="The PDDL printer cannot exactly represent")
-        writer.write_domain(paths[0])
-        writer.write_problem(paths[1])
+        # Each file whole or not at all (a full disk leaves no half-written PDDL).
+        with atomic_path("--emit-pddl", paths[0]) as tmp:
+            writer.write_domain(tmp)
+        with atomic_path("--emit-pddl", paths[1]) as tmp:
+            writer.write_problem(tmp)
     return paths
 
 
@@ -97,6 +99,7 @@ def plan_json(plan: Plan) -> dict[str, Any]:
 
 
 def _run(args: Any) -> int:
+    check_outputs(args, dirs=["--emit-pddl"])  # before building the problem (distance table)
     problem = build_problem(args)
     if args.emit_pddl:
         for p in emit_pddl(problem, args.emit_pddl):

@@ -335,12 +335,12 @@ def test_really_large_file_is_refused(tmp_path: Path) -> None:
     assert geo.load_map(p).name == "test farm"  # just under the limit: accepted
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
 def test_unreadable_file(tmp_path: Path) -> None:
+    # A path below a regular file (ENOTDIR) cannot be read by anyone, root included (CI runs as
+    # root, which permission bits would not stop).
     p = _write(tmp_path, "locked", json.dumps(good_map()))
-    p.chmod(0)
     with pytest.raises(InputError, match="cannot read"):
-        geo.load_map(p)
+        geo.load_map(p / "map.geojson")
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
@@ -406,6 +406,7 @@ def test_cli_main_refuses_every_bad_map_in_one_line(tmp_path: Path, capsys: pyte
 CLI_SAMPLE = ["missing", "too_large", "nan_literal", "self_intersecting", "base_in_nfz", "feature_not_object"]
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 def test_cli_process_refuses_bad_maps_in_one_line(tmp_path: Path) -> None:
     cases = [(c, _write(tmp_path, c, content), words) for c, content, words in BAD_TEXT if c in CLI_SAMPLE]
     cases += [c for c in _fs_cases(tmp_path) if c[0] in CLI_SAMPLE]
@@ -416,6 +417,7 @@ def test_cli_process_refuses_bad_maps_in_one_line(tmp_path: Path) -> None:
         assert_clean_refusal(r, words, case_id)
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 @pytest.mark.parametrize("name", SHIPPED)
 def test_cli_accepts_shipped_maps(name: str) -> None:
     r = subprocess.run(
@@ -426,6 +428,7 @@ def test_cli_accepts_shipped_maps(name: str) -> None:
     assert s["bases"] and s["regions"] and s["nfz"]
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 def test_cli_usage_errors_are_exit_2() -> None:
     r = subprocess.run([sys.executable, "-m", "harpia", "map"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr

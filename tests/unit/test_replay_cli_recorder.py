@@ -111,33 +111,32 @@ def test_replay_bad_file_exits_2_with_one_line(
     assert len(err.strip().splitlines()) == 1 and "x.mcap" in err and "Traceback" not in err
 
 
-def test_check_hook_without_the_checker(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    _record(tmp_path / "r.mcap", 5)
-    monkeypatch.setattr(cli, "CHECK_MODULE", "harpia.replay.no_such_checker")
-    assert cli.main([str(tmp_path / "r.mcap"), "--check"]) == 2
-    assert "replay check not available" in capsys.readouterr().err
+def test_check_passes_its_options_on(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from harpia.replay import check
 
+    calls: list[tuple[str, bool, float | None]] = []
 
-def test_check_hook_delegates(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sys
-    import types
-
-    calls: list[str] = []
-    mod = types.ModuleType("harpia_fake_checker")
-
-    def run_check(path: str) -> int:
-        calls.append(path)
+    def run_check(path: str, exact: bool = False, tolerance: float | None = None) -> int:
+        calls.append((path, exact, tolerance))
         return 7
 
-    mod.run_check = run_check  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "harpia_fake_checker", mod)
-    monkeypatch.setattr(cli.importlib.util, "find_spec", lambda name: object())
-    monkeypatch.setattr(cli, "CHECK_MODULE", "harpia_fake_checker")
+    monkeypatch.setattr(check, "run_check", run_check)
     _record(tmp_path / "r.mcap", 5)
-    assert cli.main([str(tmp_path / "r.mcap"), "--check"]) == 7
-    assert calls == [str(tmp_path / "r.mcap")]
+    f = str(tmp_path / "r.mcap")
+    assert cli.main([f, "--check"]) == 7
+    assert cli.main([f, "--check", "--exact"]) == 7
+    assert cli.main([f, "--check", "--tolerance", "1e-6"]) == 7
+    assert calls == [(f, False, None), (f, True, None), (f, False, 1e-6)]
+
+
+@pytest.mark.parametrize("extra", [["--exact"], ["--tolerance", "1e-6"], ["--check", "--exact", "--tolerance", "1e-6"]])
+def test_check_options_misused_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str]) -> None:
+    _record(tmp_path / "r.mcap", 5)
+    with pytest.raises(SystemExit) as e:
+        cli.main([str(tmp_path / "r.mcap"), *extra])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "--exact" in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize(

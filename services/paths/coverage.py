@@ -49,7 +49,12 @@ def long_side_angle(poly: BaseGeometry) -> float:
     c = np.asarray(rect.exterior.coords)[:5, :2]
     sides = np.diff(c, axis=0)
     k = int(np.argmax(np.hypot(sides[:, 0], sides[:, 1])))
-    return math.atan2(float(sides[k, 1]), float(sides[k, 0]))
+    # A side and its opposite are the same direction, but which one comes first depends on the
+    # rectangle's starting vertex, which GEOS releases choose differently (3.11 and 3.14 differ):
+    # fold into [0, pi) so that the pattern does not flip with the library. Sides within 1e-9 of
+    # pi are horizontal ones that rounding pushed below zero: they fold to 0, not to pi.
+    theta = math.atan2(float(sides[k, 1]), float(sides[k, 0])) % math.pi
+    return 0.0 if math.pi - theta < 1e-9 else theta
 
 
 def _pieces(geom: BaseGeometry) -> list[tuple[float, float]]:

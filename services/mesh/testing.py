@@ -15,6 +15,10 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # typing only: importing zenoh here would load it for every user of this module
+    from harpia.services.mesh.zenoh_bus import ZenohBus
 
 
 def free_port() -> int:
@@ -59,13 +63,44 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
+# The bound of an event wait in tests. Generous on purpose: a wait returns as soon as its event
+# happens, so a long bound costs nothing when all is well and only keeps a loaded 2-core machine
+# (CI, a benchmark running alongside) from failing a test that is merely slow. Speed itself is
+# measured by the benchmarks (bench/, services/*/bench.py), not asserted by tests.
+WAIT_S = 60.0
+
+
 def wait_until(pred: Callable[[], bool], timeout: float, step: float = 0.02) -> bool:
+    """Poll `pred` until it holds or `timeout` s pass; bounded in polls as well as in time
+    (a clock that stalls cannot make it spin forever). The caller asserts the result."""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    for _ in range(int(timeout / step) + 1):
         if pred():
             return True
+        if time.monotonic() >= deadline:
+            break
         time.sleep(step)
     return pred()
+
+
+def eventually(pred: Callable[[], bool], what: str, timeout: float = WAIT_S, step: float = 0.05) -> None:
+    """Wait for an event: poll `pred` (bounded, as wait_until); AssertionError naming `what`
+    (the event that did not happen) if it never held."""
+    if not wait_until(pred, timeout, step):
+        raise AssertionError(f"{what}: did not happen within {timeout:g} s")
+
+
+def wait_routed(bus: ZenohBus, key: str, what: str = "", timeout: float = WAIT_S) -> None:
+    """Wait until a subscription on another session matches `key` (Zenoh's matching status, as
+    seen by a publisher of this bus that reaches remote sessions only): the event a fixed
+    "let the subscription reach the router" sleep only hoped for."""
+    import zenoh
+
+    pub = bus.session.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE)
+    try:
+        eventually(lambda: bool(pub.matching_status.matching), what or f"a remote subscriber for {key}", timeout)
+    finally:
+        pub.undeclare()
 
 
 def stop_process(p: subprocess.Popen[bytes], timeout: float = 2.0) -> None:

@@ -10,7 +10,7 @@ from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -47,7 +47,7 @@ def test_decisions_over_zenoh(mesh: str) -> None:
     acts = plan(8, 9.0)
     with ZenohBus(endpoint=mesh) as bus:
         bus.subscribe(topic("fault/decision"))
-        assert not bus.wait_for({"uav1/fault"}, timeout=20.0), "fault service did not come up"
+        assert not bus.wait_for({"uav1/fault"}, timeout=WAIT_S), "fault service did not come up"
         # The query first: it must wait for telemetry seq 100, which comes after it.
         bus.publish(
             topic("fault/query"),
@@ -55,6 +55,7 @@ def test_decisions_over_zenoh(mesh: str) -> None:
                 query_id=1, plan_id="p", next_index=1, remaining=acts[1:], battery_pct=83.2, telemetry_seq=100, t=200.0
             ),
         )
+        # No event can show that nothing came; a slow machine can only make this pass more.
         time.sleep(0.3)
         early = bus.recv(0.0)
         for i in range(101):  # the battery drains at twice the planned rate
@@ -75,7 +76,7 @@ def test_decisions_over_zenoh(mesh: str) -> None:
             ),
         )
         got: dict[int, FaultDecision] = {}
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + WAIT_S  # ends at the two decisions
         while len(got) < 2 and time.monotonic() < deadline:
             env = bus.recv(0.2)
             if env is not None:

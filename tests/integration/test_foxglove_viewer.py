@@ -33,7 +33,10 @@ _missing = [
     )
     if not ok
 ]
-pytestmark = pytest.mark.skipif(bool(_missing), reason=f"viewer check needs {', '.join(_missing)}")
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(bool(_missing), reason=f"viewer check needs {', '.join(_missing)}"),
+]
 
 
 def shot(recording: Path, out: Path, *extra: str) -> tuple[int, dict[str, object]]:

@@ -17,9 +17,10 @@ from harpia.schemas.goals import GoalAck, GoalAdd, MissionStart
 from harpia.schemas.missionfile import load_mission
 from harpia.schemas.topics import topic
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.testing import harpia_cli, router, service_process
+from harpia.services.mesh.testing import WAIT_S, harpia_cli, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
+pytestmark = pytest.mark.integration
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "campus_2goals.json"
 
 
@@ -36,7 +37,7 @@ def mesh() -> Iterator[str]:
 
 def goals(ep: str, *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "harpia", "goals", *args, "--endpoint", ep, "--timeout", "10"],
+        [sys.executable, "-m", "harpia", "goals", *args, "--endpoint", ep, "--timeout", "30"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -48,10 +49,10 @@ def test_goals_added_and_removed_in_flight(mesh: str) -> None:
     spec = load_mission(MISSION, resolve_map("campus"), DEFAULT_PROFILE)
     with ZenohBus(endpoint=mesh) as bus:
         bus.subscribe(topic("goals/accepted"))
-        assert not bus.wait_for({"uav1/goals", "uav1/paths"}, timeout=30.0)
+        assert not bus.wait_for({"uav1/goals", "uav1/paths"}, timeout=WAIT_S)
         bus.publish(topic("goals/request"), MissionStart(mission=spec))
         acks: list[GoalAck] = []
-        for m in receive_until(bus, 20.0):
+        for m in receive_until(bus, WAIT_S):
             if isinstance(m, GoalAck):
                 acks.append(m)
                 break
@@ -60,7 +61,7 @@ def test_goals_added_and_removed_in_flight(mesh: str) -> None:
         assert p.returncode == 0, p.stderr
         assert json.loads(p.stdout)["accepted"] is True
         # the mission manager hears of it on goals/accepted
-        fwd = next((m for m in receive_until(bus, 10.0) if isinstance(m, GoalAdd)), None)
+        fwd = next((m for m in receive_until(bus, WAIT_S) if isinstance(m, GoalAdd)), None)
         assert fwd is not None and fwd.goal.region == "region_5"
     again = goals(mesh, "add", "--region", "region_5", "--action", "take_image")
     assert again.returncode == 2 and "already in the mission" in again.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 from collections.abc import Iterator
@@ -17,7 +18,7 @@ from harpia.schemas.errors import MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import endpoint, free_port, pid_alive, wait_until
+from harpia.services.mesh.testing import WAIT_S, endpoint, eventually, free_port, pid_alive
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -36,7 +37,7 @@ def launched(tmp_path: Path) -> Iterator[tuple[Launcher, ZenohBus]]:
     launcher = Launcher(echo_config(["echo1", "echo2", "echo3"]), log_dir=str(tmp_path))
     pids: dict[str, int] = {}
     try:
-        launcher.start(timeout_s=15.0)
+        launcher.start(timeout_s=WAIT_S)
         pids = launcher.pids()
         with ZenohBus(endpoint=launcher.config.mesh.endpoint) as bus:
             bus.subscribe(reg.topic("vehicle/reply"))
@@ -48,13 +49,19 @@ def launched(tmp_path: Path) -> Iterator[tuple[Launcher, ZenohBus]]:
         assert not [n for n, p in pids.items() if pid_alive(p)], "processes left behind"
 
 
-def answering(bus: ZenohBus, cmd_id: int, wait: float = 0.5) -> tuple[set[str], list[LogMessage]]:
-    """Send one command; the names of the echoes that acknowledged it, and log lines seen meanwhile."""
+ALL = {"echo1", "echo2", "echo3"}
+
+
+def answering(
+    bus: ZenohBus, cmd_id: int, wait: float = 0.5, want: set[str] | None = None
+) -> tuple[set[str], list[LogMessage]]:
+    """Send one command; the names of the echoes that acknowledged it, and log lines seen meanwhile.
+    With `want`, returns as soon as those have answered (`wait` is then the bound, not a sleep)."""
     bus.publish(reg.topic("vehicle/command"), Arm(cmd_id=cmd_id))
     names: set[str] = set()
     logs: list[LogMessage] = []
     deadline = time.monotonic() + wait
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not (want is not None and names >= want):
         env = bus.recv(0.05)
         if env is None:
             continue
@@ -70,7 +77,7 @@ def test_start_brings_every_service_up(launched: tuple[Launcher, ZenohBus]) -> N
     launcher, bus = launched
     assert launcher.live() == {"echo1", "echo2", "echo3"}
     assert set(launcher.pids()) == {"router", "echo1", "echo2", "echo3"}
-    assert answering(bus, 1)[0] == {"echo1", "echo2", "echo3"}
+    assert answering(bus, 1, WAIT_S, ALL)[0] == ALL
     assert launcher.restarts() == {"echo1": 0, "echo2": 0, "echo3": 0}
 
 
@@ -81,14 +88,14 @@ def test_kill_9_is_detected_the_service_restarted_and_traffic_resumes(launched: 
     logs: list[LogMessage] = []
     cmd = 100
     answered: set[str] = set()
-    deadline = time.monotonic() + 10.0
-    while "echo2" not in answered and time.monotonic() < deadline:
+    deadline = time.monotonic() + WAIT_S
+    while "echo2" not in answered and time.monotonic() < deadline:  # bounded: a command per 0.2 s
         cmd += 1
-        answered, seen = answering(bus, cmd, 0.2)
+        answered, seen = answering(bus, cmd, 0.2, {"echo2"})
         logs += seen
     assert "echo2" in answered, "echo2 did not answer again after its restart"
     assert launcher.restarts()["echo2"] == 1 and launcher.pids()["echo2"] != old
-    assert answering(bus, 999)[0] == {"echo1", "echo2", "echo3"}
+    assert answering(bus, 999, WAIT_S, ALL)[0] == ALL
     texts = [m.text for m in logs if m.service == "launcher"]
     assert any("echo2" in t and "killed by signal 9" in t and "restarting" in t for t in texts), texts
 
@@ -98,23 +105,28 @@ def test_a_frozen_service_loses_its_token_and_is_replaced(launched: tuple[Launch
     old = launcher.pids()["echo3"]
     os.kill(old, signal.SIGSTOP)  # alive but silent: only the 1 s lease can tell
     try:
-        assert wait_until(lambda: launcher.restarts()["echo3"] == 1, 6.0)
-        assert wait_until(lambda: "echo3" in launcher.live(), 6.0)
+        eventually(lambda: launcher.restarts()["echo3"] == 1, "the frozen echo3 replaced")
+        eventually(lambda: "echo3" in launcher.live(), "the new echo3 live")
         assert not pid_alive(old)
     finally:
         if pid_alive(old):
             os.kill(old, signal.SIGKILL)
 
 
-def test_a_service_that_keeps_dying_is_given_up_and_start_names_it(tmp_path: Path) -> None:
+def test_a_service_that_keeps_dying_is_given_up_and_start_names_it(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
     cfg = echo_config(["echo1"], "max_restarts = 2")
     bad = parse_config('[[services]]\nname = "broken"\nmodule = "harpia.services.mesh.no_such_module"\n')
     cfg = LauncherConfig(mesh=cfg.mesh, launcher=cfg.launcher, services=[*cfg.services, *bad.services])
     launcher = Launcher(cfg, log_dir=str(tmp_path))
     t0 = time.monotonic()
     with pytest.raises(MeshError, match=r"not live after .*: broken \(logs in") as err:
-        launcher.start(timeout_s=15.0)
-    assert time.monotonic() - t0 < 8.0  # gave up early, did not sit out the deadline
+        launcher.start(timeout_s=WAIT_S)
+    # Gave up early, did not sit out the deadline: start() returned before it (sitting it out
+    # takes WAIT_S at least, so this is no speed bound), on the give-up the launcher said.
+    assert time.monotonic() - t0 < WAIT_S
+    assert re.search(r"service broken .*; not restarted \(gave up after 2 restarts\)", capfd.readouterr().err)
     assert "echo1" not in str(err.value)
     assert launcher.restarts()["broken"] == 2
     assert not [p for p in launcher.pids().values() if pid_alive(p)]
@@ -130,8 +142,10 @@ def test_a_service_that_never_goes_live_is_named_at_the_deadline(tmp_path: Path)
     cfg = echo_config(["echo1"])
     cfg = LauncherConfig(mesh=cfg.mesh, launcher=cfg.launcher, services=[*cfg.services, *parse_config(text).services])
     launcher = Launcher(cfg, log_dir=str(tmp_path))
-    with pytest.raises(MeshError, match=r"not live after 1\.5 s: lost"):
-        launcher.start(timeout_s=1.5)
+    # The deadline is the event here, so it cannot be WAIT_S; 10 s leaves echo1 time to come
+    # up on a loaded machine (else it would be named too).
+    with pytest.raises(MeshError, match=r"not live after 10 s: lost \("):
+        launcher.start(timeout_s=10.0)
     assert not [p for p in launcher.pids().values() if pid_alive(p)]
 
 
@@ -144,7 +158,7 @@ def test_overrides_reach_the_command_line_and_the_context_manager_stops(tmp_path
     with launcher as running:
         pids = running.pids()
         assert running.live() == {"echo1"}
-    assert wait_until(lambda: not any(pid_alive(p) for p in pids.values()), 1.0)
+    eventually(lambda: not any(pid_alive(p) for p in pids.values()), "every process gone after the with block")
 
 
 def test_a_killed_router_is_restarted_and_the_services_reconnect(launched: tuple[Launcher, ZenohBus]) -> None:
@@ -152,11 +166,11 @@ def test_a_killed_router_is_restarted_and_the_services_reconnect(launched: tuple
     old = launcher.pids()["router"]
     os.kill(old, signal.SIGKILL)
     answered: set[str] = set()
-    deadline = time.monotonic() + 8.0
+    deadline = time.monotonic() + WAIT_S
     cmd = 500
-    while answered != {"echo1", "echo2", "echo3"} and time.monotonic() < deadline:
+    while answered != ALL and time.monotonic() < deadline:  # bounded: a command per 0.2 s
         cmd += 1
-        answered = answering(bus, cmd, 0.2)[0]
+        answered = answering(bus, cmd, 0.2, ALL)[0]
     assert answered == {"echo1", "echo2", "echo3"}
     assert launcher.pids()["router"] != old
     time.sleep(1.0)  # tokens went with the router: that must not count against the services
@@ -172,5 +186,5 @@ def test_an_endpoint_already_taken_is_refused_before_anything_starts(tmp_path: P
         port = taken.getsockname()[1]
         launcher = Launcher(echo_config(["echo1"], port=port), log_dir=str(tmp_path))
         with pytest.raises(MeshError, match=r"cannot listen there .*another mesh up"):
-            launcher.start(timeout_s=5.0)
+            launcher.start(timeout_s=WAIT_S)  # refused at once: the bound is never reached
         assert launcher.pids() == {}

@@ -14,7 +14,7 @@ from harpia.schemas.errors import MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import endpoint, free_port, router, service_process, wait_until
+from harpia.services.mesh.testing import WAIT_S, endpoint, eventually, free_port, router, service_process, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -47,11 +47,11 @@ def test_two_service_processes_exchange_messages_through_the_router(mesh: tuple[
         ZenohBus(endpoint=ep) as bus,
     ):
         bus.subscribe(reg.topic("vehicle/reply"))
-        assert not bus.wait_for({"uav1/echoA", "uav1/echoB"}, timeout=10.0)
+        assert not bus.wait_for({"uav1/echoA", "uav1/echoB"}, timeout=WAIT_S)
         for i in range(20):
             bus.publish(reg.topic("vehicle/command"), Arm(cmd_id=i))
         got: list[CommandAck] = []
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WAIT_S  # ends at the 40th answer
         while len(got) < 40 and time.monotonic() < deadline:
             env = bus.recv(0.1)
             if env is not None:
@@ -67,10 +67,16 @@ def test_a_malformed_message_over_zenoh_is_logged_and_the_service_goes_on(mesh: 
     with service_process(echo_args(ep, "echoM"), tmp / "m.log"), ZenohBus(endpoint=ep) as bus:
         bus.subscribe(reg.topic("vehicle/reply"))
         bus.subscribe(reg.topic("log"))
-        assert not bus.wait_for({"uav1/echoM"}, timeout=10.0)
+        assert not bus.wait_for({"uav1/echoM"}, timeout=WAIT_S)
         bus.publish_raw("harpia/uav1/vehicle/command", b'{"type": "warp_drive", "cmd_id": 1}')
         bus.publish(reg.topic("vehicle/command"), Arm(cmd_id=2))
-        out = collect(bus, time.monotonic() + 1.0)
+        # Until the answer to the good command (the echo handles them in order, so the warning
+        # for the malformed one comes first), then a little more for anything extra.
+        out: list[Any] = []
+        deadline = time.monotonic() + WAIT_S
+        while not any(isinstance(m, CommandAck) for m in out) and time.monotonic() < deadline:
+            out += collect(bus, time.monotonic() + 0.1)
+        out += collect(bus, time.monotonic() + 0.3)
         logs = [m for m in out if isinstance(m, LogMessage)]
         assert [m.cmd_id for m in out if isinstance(m, CommandAck)] == [2]
         assert len(logs) == 1 and logs[0].level == "warning" and "malformed" in logs[0].text
@@ -100,9 +106,12 @@ def test_a_client_started_before_the_router_connects_once_it_is_up(tmp_path: Pat
             assert "bus" in box, box.get("error")
             bus: ZenohBus = box["bus"]
             bus.subscribe(reg.topic("vehicle/reply"))
-            assert not bus.wait_for({"uav1/late"}, timeout=10.0)
+            assert not bus.wait_for({"uav1/late"}, timeout=WAIT_S)
             bus.publish(reg.topic("vehicle/command"), Arm(cmd_id=9))
-            assert wait_until(lambda: any(isinstance(m, CommandAck) for m in collect(bus, time.monotonic() + 0.2)), 3)
+            eventually(
+                lambda: any(isinstance(m, CommandAck) for m in collect(bus, time.monotonic() + 0.2)),
+                "the late client's command answered",
+            )
     finally:
         th.join(timeout=9.0)
         if "bus" in box:
@@ -115,10 +124,10 @@ def test_liveliness_shows_a_service_coming_and_going(mesh: tuple[str, Path]) -> 
     with ZenohBus(endpoint=ep) as bus:
         bus.watch_liveliness(lambda n, alive: events.append((n, alive)), "uav1/*")
         with service_process(echo_args(ep, "blink"), tmp / "blink.log") as p:
-            assert wait_until(lambda: ("uav1/blink", True) in events, 10.0)
+            eventually(lambda: ("uav1/blink", True) in events, "blink's token appearing")
             assert bus.live_services() >= {"uav1/blink"}
             p.kill()
-            assert wait_until(lambda: ("uav1/blink", False) in events, 3.0)
+            eventually(lambda: ("uav1/blink", False) in events, "blink's token going with its process")
         assert "uav1/blink" not in bus.live_services(timeout=0.5)
 
 
@@ -127,9 +136,14 @@ def test_own_publications_arrive_once_and_other_sessions_see_them(mesh: tuple[st
     with ZenohBus(endpoint=ep) as a, ZenohBus(endpoint=ep) as b:
         for bus in (a, b):
             bus.subscribe(reg.topic("vehicle/command"))
-        time.sleep(0.3)  # subscriptions reach the router
+        wait_routed(a, reg.topic("vehicle/command").key("uav1"), "b's subscription reaching a")
         for i in range(5):
             a.publish(reg.topic("vehicle/command"), Arm(cmd_id=i))
-        got_a, got_b = collect(a, time.monotonic() + 0.5), collect(b, time.monotonic() + 0.5)
+        got_a = collect(a, time.monotonic() + 0.5)
+        got_b: list[Any] = []
+        deadline = time.monotonic() + WAIT_S  # until b has the five (then a little more: no sixth)
+        while len(got_b) < 5 and time.monotonic() < deadline:
+            got_b += collect(b, time.monotonic() + 0.1)
+        got_b += collect(b, time.monotonic() + 0.3)
         assert [m.cmd_id for m in got_a] == list(range(5))  # like the MemoryBus: own messages, once
         assert [m.cmd_id for m in got_b] == list(range(5))

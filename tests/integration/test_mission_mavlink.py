@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from harpia.services.mesh.testing import harpia_cli
 
+pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = str(ROOT / "tests" / "missions" / "campus_2goals.json")
 SPEEDUP = "100"
@@ -50,7 +51,10 @@ def test_mission_through_the_bridge_matches_the_simulator(tmp_path: Path) -> Non
         assert s["status"] == "completed" and s["goals_achieved"] == s["goals_total"] == 2, s
         assert s["nfz_violations"] == 0 and s["landed_at"] == "base_1", s
     d_mav, d_sim = float(str(bridged["distance_m"])), float(str(simulated["distance_m"]))
-    assert abs(d_mav - d_sim) / d_sim < 0.15, (d_mav, d_sim)
+    # The bridge's distance comes from position samples at 50 Hz wall while the vehicle runs 100x,
+    # so it cuts corners and comes out shorter, more so under load: 1.9-3.6 % in six runs at load
+    # average 2.4-5.7. 8 % keeps twice that margin; the README states the same bound.
+    assert abs(d_mav - d_sim) / d_sim < 0.08, (d_mav, d_sim)
     assert not mavlink_sims(), "harpia sim left running"
 
     check = harpia_cli("replay", str(bridged["mcap"]), "--check", timeout=120.0)

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from harpia.deploy.secure.gen_configs import generate
 from harpia.schemas.errors import MeshError
-from harpia.services.mesh.testing import stop_process
+from harpia.services.mesh.testing import WAIT_S, stop_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -41,10 +41,10 @@ ep, conf_file, name = sys.argv[1:4]
 conf = zenoh.Config.from_file(conf_file) if conf_file else None
 with ZenohBus(endpoint=ep, config=conf) as bus:
     bus.subscribe(reg.topic("vehicle/reply"))
-    missing = bus.wait_for({"uav1/" + name}, timeout=8.0)
+    missing = bus.wait_for({"uav1/" + name}, timeout=60.0)
     for i in range(20):
         bus.publish(reg.topic("vehicle/command"), Arm(cmd_id=i))
-    acks, deadline = [], time.monotonic() + 5.0
+    acks, deadline = [], time.monotonic() + 60.0
     while len(acks) < 20 and time.monotonic() < deadline:
         env = bus.recv(0.1)
         if env is not None:
@@ -131,7 +131,7 @@ def test_messages_cross_between_two_network_namespaces(hosts: tuple[str, str], t
             ["ip", "netns", "exec", ns_c, sys.executable, "-c", PROBE, ep, probe_conf, name],
             capture_output=True,
             text=True,
-            timeout=30,
+            timeout=3 * WAIT_S,  # the probe's own waits end at their events, bounded at 60 s each
         )
         logs = "".join(p.read_text() for p in tmp_path.glob("*.log"))
         assert probe.returncode == 0, probe.stderr + logs
@@ -142,7 +142,7 @@ def test_messages_cross_between_two_network_namespaces(hosts: tuple[str, str], t
         t0 = time.monotonic()
         with pytest.raises(MeshError):
             ZenohBus(endpoint=f"tcp/{ROUTER_IP}:{PORT}", connect_timeout_ms=500).close()
-        assert time.monotonic() - t0 < 5.0
+        assert time.monotonic() - t0 < WAIT_S  # refused, not left hanging
     finally:
         for p in reversed(procs):
             stop_process(p)

@@ -10,7 +10,7 @@ from harpia.schemas.base import GeoPoint
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.paths import CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -46,11 +46,11 @@ def test_route_and_coverage_over_zenoh(mesh: str) -> None:
 
     with ZenohBus(endpoint=mesh) as bus:
         bus.subscribe(topic("paths/reply"))
-        assert not bus.wait_for({"uav1/paths"}, timeout=20.0), "paths service did not come up"
+        assert not bus.wait_for({"uav1/paths"}, timeout=WAIT_S), "paths service did not come up"
         bus.publish(topic("paths/request"), RouteRequest(req_id=11, origin=geo("base_1"), dest=geo("region_4")))
         bus.publish(topic("paths/request"), CoverageRequest(req_id=12, region="region_1", task="survey"))
         got = {}
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + WAIT_S  # ends at the answers
         while len(got) < 2 and time.monotonic() < deadline:
             env = bus.recv(0.2)
             if env is not None:

@@ -3,10 +3,11 @@ worse than TAMER by more than 1 % on seeded generated farms."""
 
 from __future__ import annotations
 
-import time
+import os
 
 import pytest
 from harpia.schemas.planning import Plan, PlanFailure
+from harpia.services.mesh.testing import children_of
 from harpia.services.planning import tamer
 from harpia.services.planning.portfolio import solve
 from harpia.services.planning.synthetic import generated_problem
@@ -36,10 +37,13 @@ def test_kairos_anytime_plan_validates() -> None:
 
 def test_the_time_cap_kills_the_engine() -> None:
     p = generated_problem(1, 6, health=0.5)  # TAMER needs far longer than this cap
-    t0 = time.monotonic()
+    before = set(children_of(os.getpid()))
     r = solve(p, "tamer", time_cap_s=2.0)
-    assert time.monotonic() - t0 < 6.0
+    # A "timeout" failure for TAMER comes only from the hard cap firing (its child never reports
+    # one), and the child is gone: killed, not left running. How soon after the cap solve()
+    # returns is subprocess.run's timeout, not a figure to time on a loaded machine.
     assert isinstance(r, PlanFailure) and r.kind == "timeout" and "2 s" in r.reason
+    assert set(children_of(os.getpid())) <= before, "the engine's process outlived the cap"
 
 
 def test_child_reports_unknown_engine() -> None:

@@ -9,7 +9,7 @@ import msgspec
 import pytest
 from harpia.schemas.planning import Plan, PlanFailure
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.planning.synthetic import generated_problem
 
@@ -31,11 +31,11 @@ def test_problem_in_plan_out_and_same_replan_flagged(mesh: str) -> None:
     far = msgspec.structs.replace(p, problem_id="far", discharge_pct_s=5.0)
     with ZenohBus(endpoint=mesh) as bus:
         bus.subscribe(topic("planning/plan"))
-        assert not bus.wait_for({"uav1/planning"}, timeout=20.0), "planning service did not come up"
+        assert not bus.wait_for({"uav1/planning"}, timeout=WAIT_S), "planning service did not come up"
         for q in (p, msgspec.structs.replace(p, problem_id="again", reason="fault"), far):
             bus.publish(topic("planning/problem"), q)
         got: list[Plan | PlanFailure] = []
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + WAIT_S  # ends at the answers
         while len(got) < 3 and time.monotonic() < deadline:
             env = bus.recv(0.2)
             if env is not None:

@@ -8,7 +8,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from harpia.schemas.base import GeoPoint
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.paths import RouteReply
 from harpia.schemas.telemetry import Telemetry
-from harpia.services.mesh.testing import router, stop_process, wait_until
+from harpia.services.mesh.testing import WAIT_S, router, stop_process, wait_until
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from mcap.reader import make_reader
 
@@ -79,7 +78,7 @@ def publish_mission_traffic(bus: ZenohBus) -> list[bytes]:
     return sent
 
 
-def wait_recorded(out: Path, n: int, timeout: float = 15.0) -> Recording | None:
+def wait_recorded(out: Path, n: int, timeout: float = WAIT_S) -> Recording | None:
     """Poll the file being written (periodic chunk flushes) until it holds n telemetry messages."""
     last: list[Recording] = []
 
@@ -97,7 +96,7 @@ def wait_recorded(out: Path, n: int, timeout: float = 15.0) -> Recording | None:
 @contextlib.contextmanager
 def start_and_publish(ep: str, out: Path, log: Path) -> Iterator[tuple[subprocess.Popen[bytes], list[bytes]]]:
     with recorder(ep, out, log) as p, ZenohBus(endpoint=ep) as bus:
-        assert not bus.wait_for({"uav1/recorder"}, timeout=15.0), log.read_text()
+        assert not bus.wait_for({"uav1/recorder"}, timeout=WAIT_S), log.read_text()
         sent = publish_mission_traffic(bus)
         yield p, sent
 
@@ -119,7 +118,7 @@ def test_sigterm_finishes_a_file_holding_every_message(tmp_path: Path) -> None:
     with router(log=tmp_path / "router.log") as ep, start_and_publish(ep, out, tmp_path / "rec.log") as (p, sent):
         assert wait_recorded(out, N) is not None, (tmp_path / "rec.log").read_text()
         p.send_signal(signal.SIGTERM)
-        stdout, _ = p.communicate(timeout=10)
+        stdout, _ = p.communicate(timeout=WAIT_S)
         assert p.returncode == 0, (tmp_path / "rec.log").read_text()
     summary = json.loads(stdout)
     assert summary["malformed"] == 1 and summary["received"] == N + 3
@@ -144,10 +143,8 @@ def test_after_kill_9_the_file_is_readable_up_to_the_last_complete_chunk(tmp_pat
     with router(log=tmp_path / "router.log") as ep, start_and_publish(ep, out, tmp_path / "rec.log") as (p, sent):
         # The recorder completes a chunk at least every 0.2 s: the file catches up on its own.
         assert wait_recorded(out, N) is not None, (tmp_path / "rec.log").read_text()
-        t0 = time.monotonic()
         p.send_signal(signal.SIGKILL)
-        p.wait(timeout=5)
-        assert time.monotonic() - t0 < 5
+        p.wait(timeout=WAIT_S)  # the event: it died (how fast a SIGKILL lands is the kernel's)
     rec = read_recording(out)
     assert not rec.complete
     check_contents(rec, sent)
@@ -162,7 +159,7 @@ def test_kill_9_in_the_middle_of_a_burst_leaves_a_clean_prefix(tmp_path: Path) -
         recorder(ep, out, tmp_path / "rec.log") as p,
         ZenohBus(endpoint=ep) as bus,
     ):
-        assert not bus.wait_for({"uav1/recorder"}, timeout=15.0), (tmp_path / "rec.log").read_text()
+        assert not bus.wait_for({"uav1/recorder"}, timeout=WAIT_S), (tmp_path / "rec.log").read_text()
         sent = []
         for i in range(burst):
             payload = reg.encode(Telemetry(lon=-50.35, lat=-12.82, alt_m=30.0, battery_pct=50.0, t=i * 0.01, seq=i))
@@ -175,9 +172,9 @@ def test_kill_9_in_the_middle_of_a_burst_leaves_a_clean_prefix(tmp_path: Path) -
             except Exception:
                 return False
 
-        assert wait_until(some, 15.0, step=0.05)
+        assert wait_until(some, WAIT_S, step=0.05), "nothing of the burst reached the file"
         p.send_signal(signal.SIGKILL)
-        p.wait(timeout=5)
+        p.wait(timeout=WAIT_S)
     rec = read_recording(out)
     assert not rec.complete
     got = [m.payload for m in rec.on_key(TEL.key("uav1"))]

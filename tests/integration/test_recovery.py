@@ -8,30 +8,67 @@ import glob
 import os
 import signal
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 from harpia.replay.reader import read_recording
+from harpia.schemas import topics as reg
+from harpia.schemas.mission import MissionSummary
+from harpia.schemas.telemetry import Telemetry
+from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.testing import WAIT_S
+from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.mission.cli import add_run_args, execute
 
+pytestmark = pytest.mark.integration
+
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "campus_6goals.json"
+# The kill comes after this many airborne telemetry messages (one per simulated second; the
+# mission flies ~2,700): on an observed point of the flight, not at a wall time that a loaded
+# machine may reach before take-off or after landing.
+AIRBORNE_BEFORE_KILL = 30
 
 
-def _killer(name: str, after_s: float, killed: list[int]) -> Any:
-    def on_started(launcher: Any) -> None:
-        def kill() -> None:
-            time.sleep(after_s)
-            pid = launcher.pids().get(name)
-            if pid is not None:
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+class Killer:
+    """Watches the mission on the bus; SIGKILLs service `name` once the drone has been airborne
+    for AIRBORNE_BEFORE_KILL telemetry messages. Bounded by WAIT_S; its session closes either way."""
 
-        threading.Thread(target=kill, daemon=True).start()
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.killed: list[int] = []
+        self.airborne = 0
+        self.summary_first = False  # the mission ended before the kill: the kill proves nothing
+        self.error = ""
+        self.thread: threading.Thread | None = None
 
-    return on_started
+    def on_started(self, launcher: Any) -> None:
+        self.thread = threading.Thread(target=self._watch, args=(launcher,), daemon=True)
+        self.thread.start()
+
+    def _watch(self, launcher: Any) -> None:
+        try:
+            with ZenohBus(endpoint=launcher.config.mesh.endpoint) as bus:
+                bus.subscribe(reg.topic("vehicle/telemetry"))
+                bus.subscribe(reg.topic("mission/status"))
+                for msg in receive_until(bus, WAIT_S, poll=0.05):
+                    if isinstance(msg, MissionSummary):
+                        self.summary_first = True
+                        return
+                    if isinstance(msg, Telemetry) and msg.alt_m > 1.0:
+                        self.airborne += 1
+                        if self.airborne >= AIRBORNE_BEFORE_KILL:
+                            pid = launcher.pids().get(self.name)
+                            if pid is None:
+                                self.error = f"{self.name} had no process when the kill was due"
+                                return
+                            os.kill(pid, signal.SIGKILL)
+                            self.killed.append(pid)
+                            return
+                self.error = f"only {self.airborne} airborne telemetry messages within {WAIT_S:g} s"
+        except Exception as e:  # reported by the test's asserts (a thread's exception is lost)
+            self.error = f"{type(e).__name__}: {e}"
 
 
 @pytest.mark.parametrize("name", ["mission", "vehicle", "planning", "fault", "paths", "goals", "recorder"])
@@ -53,9 +90,13 @@ def test_a_killed_service_is_restarted_and_the_mission_completes(tmp_path: Path,
             "--quiet",
         ]
     )
-    killed: list[int] = []
-    s = execute(args, demo=False, on_started=_killer(name, 0.8, killed))
-    assert killed, f"{name} was not running when the test meant to kill it"
+    killer = Killer(name)
+    s = execute(args, demo=False, on_started=killer.on_started)
+    assert killer.thread is not None
+    killer.thread.join(timeout=WAIT_S)  # it ended at the kill; bounded all the same
+    assert not killer.thread.is_alive(), "the watcher thread did not end"
+    assert not killer.summary_first, f"the mission ended before {name} was killed"
+    assert killer.killed, f"{name} was not killed: {killer.error}"
     assert s["restarts"].get(name, 0) >= 1, s["restarts"]
     assert s["status"] == "completed", s["reason"]
     assert s["goals_achieved"] == s["goals_total"] == 6

@@ -27,7 +27,7 @@ from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import Envelope, decode_envelope
-from harpia.services.mesh.testing import free_port, service_process, stop_process
+from harpia.services.mesh.testing import WAIT_S, free_port, service_process, stop_process, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
 
 pytestmark = pytest.mark.integration
@@ -99,7 +99,7 @@ def _open_fails(conf: zenoh.Config) -> str:
     t0 = time.monotonic()
     with pytest.raises(MeshError) as ei:
         ZenohBus(config=conf).close()
-    assert time.monotonic() - t0 < 5.0
+    assert time.monotonic() - t0 < WAIT_S  # refused, not left hanging (how soon: not timed here)
     return str(ei.value)
 
 
@@ -130,11 +130,14 @@ def test_a_certificate_without_a_policy_can_neither_command_nor_read(mesh: Mesh,
     with mesh.bus("vehicle") as vehicle, mesh.bus("mission") as mission, ZenohBus(config=conf) as intruder:
         vehicle.subscribe(reg.topic("vehicle/command"))
         intruder.subscribe(reg.topic("vehicle/telemetry"))
-        time.sleep(0.3)  # subscriptions reach the router
+        wait_routed(mission, "harpia/uav1/vehicle/command", "the vehicle's subscription reaching the mission")
+        # The intruder's subscription is denied, so no event can say it was routed: the refusal
+        # checks below keep their short waits (a slow machine can only make them pass more).
+        time.sleep(0.3)
         intruder.publish(reg.topic("vehicle/command"), Arm(cmd_id=66))
         vehicle.publish_raw("harpia/uav1/vehicle/telemetry", b"{}")
         mission.publish(reg.topic("vehicle/command"), Arm(cmd_id=1))  # the control: this one passes
-        got = wait_key(vehicle, "harpia/uav1/vehicle/command", 5.0)
+        got = wait_key(vehicle, "harpia/uav1/vehicle/command", WAIT_S)
         got += drain(vehicle, 0.3)
         cmds = [msgspec.json.decode(p)["cmd_id"] for k, p in got if k.endswith("vehicle/command")]
         assert cmds == [1]
@@ -147,17 +150,20 @@ def test_a_service_publishing_outside_its_keys_is_dropped_while_its_own_keys_pas
         mission.subscribe(reg.topic("paths/reply"))
         mission.subscribe(reg.topic("mission/status"))
         mission.watch_liveliness(lambda n, alive: mission.inbox.put(_live_env(n, alive)), "uav1/*")
-        time.sleep(0.3)
+        # mission's one wildcard subscription takes paths/reply and mission/status alike; the
+        # vehicle's is what the dropped command would reach.
+        wait_routed(paths, "harpia/uav1/paths/reply", "the mission's subscription reaching paths")
+        wait_routed(mission, "harpia/uav1/vehicle/command", "the vehicle's subscription reaching the mission")
         paths.publish(reg.topic("vehicle/command"), Arm(cmd_id=13))  # not its key: dropped
         paths.publish_raw("harpia/uav1/mission/status", b"{}")  # not its key either
         paths.declare_token("uav1/mission")  # liveliness under another service's name: dropped
         paths.declare_token("uav1/paths")  # its own name: passes
         paths.publish_raw("harpia/uav1/paths/reply", b"{}")  # its own key: passes
-        got = wait_key(mission, "harpia/uav1/paths/reply", 5.0) + drain(mission, 0.3)
+        got = wait_key(mission, "harpia/uav1/paths/reply", WAIT_S) + drain(mission, 0.3)
         keys = [k for k, _ in got]
         assert "harpia/uav1/mission/status" not in keys
         assert "live:uav1/paths" in keys and "live:uav1/mission" not in keys
-        assert mission.live_services(timeout=0.5) == {"uav1/paths"}
+        assert mission.live_services(timeout=5.0) == {"uav1/paths"}
         assert drain(vehicle, 0.3) == []
 
 
@@ -174,11 +180,11 @@ def test_the_mission_managers_command_reaches_a_real_vehicle_service_and_its_ack
     args += ["--zenoh-config", str(mesh.configs / "vehicle.json5")]
     with service_process(args, tmp_path / "vehicle.log"), mesh.bus("mission") as mission:
         mission.subscribe(reg.topic("vehicle/reply"))
-        assert not mission.wait_for({"uav1/vehicle"}, timeout=8.0), (tmp_path / "vehicle.log").read_text()
+        assert not mission.wait_for({"uav1/vehicle"}, timeout=WAIT_S), (tmp_path / "vehicle.log").read_text()
         for i in range(5):
             mission.publish(reg.topic("vehicle/command"), Arm(cmd_id=i))
         acks: list[CommandAck] = []
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WAIT_S  # ends at the fifth ack
         while len(acks) < 5 and time.monotonic() < deadline:
             env = mission.recv(0.1)
             if env is not None:
@@ -216,7 +222,7 @@ def test_a_late_joiner_cache_serves_its_owners_keys_only(mesh: Mesh) -> None:
                         history=zx.HistoryConfig(detect_late_publishers=True),
                     )
                 )
-            deadline = time.monotonic() + 3.0
+            deadline = time.monotonic() + WAIT_S
             while "status-1" not in got and time.monotonic() < deadline:
                 time.sleep(0.05)
             time.sleep(0.3)
@@ -245,9 +251,9 @@ def test_two_site_routers_forward_each_others_clients_and_each_enforces_its_own_
         paths = stack.enter_context(ZenohBus(config=zenoh.Config.from_file(str(site_b / "paths.json5"))))
         vehicle.subscribe(reg.topic("vehicle/command"))
         vehicle.declare_token("uav1/vehicle")
-        assert not mission.wait_for({"uav1/vehicle"}, timeout=8.0)  # liveliness crosses the sites
-        time.sleep(0.2)  # the subscription's route settles on both routers
+        assert not mission.wait_for({"uav1/vehicle"}, timeout=WAIT_S)  # liveliness crosses the sites
+        wait_routed(mission, "harpia/uav1/vehicle/command", "the vehicle's subscription routed across both sites")
         paths.publish(reg.topic("vehicle/command"), Arm(cmd_id=13))  # dropped at site B
         mission.publish(reg.topic("vehicle/command"), Arm(cmd_id=1))
-        got = wait_key(vehicle, "harpia/uav1/vehicle/command", 5.0) + drain(vehicle, 0.3)
+        got = wait_key(vehicle, "harpia/uav1/vehicle/command", WAIT_S) + drain(vehicle, 0.3)
         assert [msgspec.json.decode(p)["cmd_id"] for _, p in got] == [1]

@@ -10,8 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from harpia.services.mesh.testing import harpia_cli
 
+pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent.parent
 MISSION = ROOT / "tests" / "missions" / "campus_2goals.json"
 RUN = ("run", "--map", "campus", "--mission", str(MISSION))  # the mission both tests fly

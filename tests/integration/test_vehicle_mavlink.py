@@ -24,7 +24,7 @@ from harpia.schemas.vehicle import (
     RefillTank,
     Takeoff,
 )
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
@@ -88,9 +88,9 @@ def bridge_args(ep: str, port: int, key: bytes | None, *extra: str) -> list[str]
 def wait_link(bus: ZenohBus) -> list[Any]:
     """Command until the bridge hears the vehicle (before that it rejects: no link)."""
     seen: list[Any] = []
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + WAIT_S
     while time.monotonic() < deadline and not any(isinstance(m, Telemetry) for m in seen):
-        seen += command(bus, RefillTank(cmd_id=100 + len(seen), agent="A"), timeout=15.0)
+        seen += command(bus, RefillTank(cmd_id=100 + len(seen), agent="A"), timeout=WAIT_S)
         time.sleep(0.05)
     assert any(isinstance(m, Telemetry) for m in seen), "the bridge never heard the vehicle"
     return seen
@@ -104,10 +104,10 @@ def test_short_flight_through_the_bridge_with_signing(signed_sim: tuple[int, Pat
         ZenohBus(endpoint=ep) as bus,
     ):
         subscribed(bus)
-        assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0), (tmp / "bridge.log").read_text()
+        assert not bus.wait_for({"uav1/vehicle"}, timeout=WAIT_S), (tmp / "bridge.log").read_text()
         seen = wait_link(bus)
         for cmd in short_flight():
-            out = command(bus, cmd, timeout=30.0)
+            out = command(bus, cmd, timeout=WAIT_S)
             ack = next(m for m in out if isinstance(m, CommandAck))
             assert ack.accepted, (ack, (tmp / "bridge.log").read_text()[-2000:])
             assert out[-1].ok, (out[-1], (tmp / "bridge.log").read_text()[-2000:])
@@ -120,11 +120,11 @@ def test_short_flight_through_the_bridge_with_signing(signed_sim: tuple[int, Pat
         # the same rejections as the simulated vehicle
         out = command(bus, FlyRoute(cmd_id=50, waypoints=[], speed_mps=3.0))
         assert "not airborne" in out[-1].reason
-        out = command(bus, Takeoff(cmd_id=51, alt_m=10.0), timeout=30.0)
+        out = command(bus, Takeoff(cmd_id=51, alt_m=10.0), timeout=WAIT_S)
         assert out[-1].ok
         out = command(bus, FlyRoute(cmd_id=52, waypoints=[], speed_mps=99.0))
         assert "above the profile's maximum" in out[-1].reason
-        assert command(bus, Land(cmd_id=53), timeout=30.0)[-1].ok
+        assert command(bus, Land(cmd_id=53), timeout=WAIT_S)[-1].ok
 
 
 def gcs(port: int, key: bytes | None) -> Any:
@@ -147,7 +147,7 @@ def test_unsigned_and_wrongly_signed_commands_are_ignored_and_logged(signed_sim:
     port, tmp = signed_sim
     listener = gcs(port, None)  # unsigned: reads the vehicle's signed stream, cannot command it
     try:
-        assert listener.wait_heartbeat(timeout=10) is not None
+        assert listener.wait_heartbeat(timeout=WAIT_S) is not None
         peer = next(iter(listener.clients))  # the vehicle's address
         wrong = mavutil.mavlink_connection(f"udpout:{peer[0]}:{peer[1]}", source_system=251, source_component=190)
         wrong.setup_signing(bytes(32), sign_outgoing=True)  # signed, with the wrong key
@@ -165,9 +165,9 @@ def test_unsigned_and_wrongly_signed_commands_are_ignored_and_logged(signed_sim:
     # with the key, the same command is obeyed
     c = gcs(port, KEY)
     try:
-        assert c.wait_heartbeat(timeout=10) is not None
+        assert c.wait_heartbeat(timeout=WAIT_S) is not None
         c.mav.command_long_send(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
+        ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=WAIT_S)
         assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
         assert armed_within(c, 3.0)
     finally:
@@ -179,7 +179,7 @@ def test_bad_bytes_and_other_system_ids_are_ignored(tmp_path: Path) -> None:
     with service_process(sim_args(port, None), tmp_path / "sim.log") as proc:
         c = gcs(port, None)
         try:
-            assert c.wait_heartbeat(timeout=10) is not None
+            assert c.wait_heartbeat(timeout=WAIT_S) is not None
             peer = next(iter(c.clients))
             raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             try:
@@ -192,7 +192,7 @@ def test_bad_bytes_and_other_system_ids_are_ignored(tmp_path: Path) -> None:
             assert c.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0) is None
             assert not armed_within(c, 1.0)
             c.mav.command_long_send(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-            ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
+            ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=WAIT_S)
             assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
             assert proc.poll() is None
         finally:
@@ -213,9 +213,9 @@ def test_telemetry_dropout_does_not_crash_the_bridge(tmp_path: Path) -> None:
         ZenohBus(endpoint=ep) as bus,
     ):
         subscribed(bus)
-        assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0)
+        assert not bus.wait_for({"uav1/vehicle"}, timeout=WAIT_S)
         seen = wait_link(bus)
-        seen += command(bus, Hold(cmd_id=1, duration_s=350.0), timeout=20.0)
+        seen += command(bus, Hold(cmd_id=1, duration_s=350.0), timeout=WAIT_S)
         kinds = [m.kind for m in seen if isinstance(m, VehicleEvent)]
         assert "link_lost" in kinds and "link_restored" in kinds, (tmp_path / "bridge.log").read_text()
         assert isinstance(seen[-1], CommandDone) and seen[-1].ok
@@ -226,7 +226,7 @@ def upload_items(c: Any, items: list[tuple[int, float, float, float, tuple[float
     """The mission upload of a standard client; returns the MISSION_ACK type."""
     c.mav.mission_count_send(1, 1, len(items))
     for _ in range(len(items) + 1):
-        m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=3)
+        m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=WAIT_S)
         assert m is not None, "no answer to the mission upload"
         if m.get_type() == "MISSION_ACK":
             return int(m.type)
@@ -248,7 +248,7 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
     with service_process(sim_args(port, None, 50.0), tmp_path / "sim.log"):
         c = gcs(port, None)
         try:
-            assert c.wait_heartbeat(timeout=10) is not None
+            assert c.wait_heartbeat(timeout=WAIT_S) is not None
             # a leg through the no-fly zone west of base_1 is refused
             zx, zy = fm.nfz["zone_p_1"].representative_point().coords[0]
             zlon, zlat = fm.to_wgs84(zx, zy)
@@ -267,12 +267,12 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
             assert upload_items(c, items) == mav.MAV_MISSION_ACCEPTED
             # download it back
             c.mav.mission_request_list_send(1, 1)
-            cnt = c.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+            cnt = c.recv_match(type="MISSION_COUNT", blocking=True, timeout=WAIT_S)
             assert cnt is not None and cnt.count == len(items)
             back = []
             for i in range(cnt.count):
                 c.mav.mission_request_int_send(1, 1, i)
-                it = c.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=3)
+                it = c.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=WAIT_S)
                 assert it is not None and it.seq == i
                 back.append((it.command, it.x, it.y))
             c.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED)
@@ -283,7 +283,7 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
             c.mav.command_long_send(1, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
             reached: list[int] = []
             landed = False
-            deadline = time.monotonic() + 15
+            deadline = time.monotonic() + WAIT_S
             while time.monotonic() < deadline and not (landed and 4 in reached):
                 m = c.recv_match(type=["MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE"], blocking=True, timeout=1)
                 if m is None:
@@ -293,7 +293,7 @@ def test_mission_protocol_with_a_plain_pymavlink_client(tmp_path: Path) -> None:
                 elif m.get_type() == "EXTENDED_SYS_STATE" and 4 in reached:
                     landed = m.landed_state == mav.MAV_LANDED_STATE_ON_GROUND
             assert reached == [0, 2, 3, 4] and landed
-            pos = c.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=2)
+            pos = c.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=WAIT_S)
             assert pos is not None and pos.relative_alt == 0
             px, py = fm.to_local(pos.lon / 1e7, pos.lat / 1e7)
             assert abs(px - (x + 60)) < 1.0 and abs(py - (y + 60)) < 1.0
@@ -313,5 +313,5 @@ def test_bridge_is_live_only_once_the_vehicle_is_heard(tmp_path: Path) -> None:
         assert bus.wait_for({"uav1/vehicle"}, timeout=3.0) == {"uav1/vehicle"}  # no vehicle yet: not live
         assert bridge.poll() is None
         with service_process(sim_args(port, None), tmp_path / "sim.log"):
-            assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0), (tmp_path / "bridge.log").read_text()
+            assert not bus.wait_for({"uav1/vehicle"}, timeout=WAIT_S), (tmp_path / "bridge.log").read_text()
     assert "waiting for the vehicle's link" in (tmp_path / "bridge.log").read_text()

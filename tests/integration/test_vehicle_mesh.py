@@ -15,7 +15,7 @@ from harpia.schemas.mission import LogMessage
 from harpia.schemas.telemetry import Telemetry, VehicleEvent
 from harpia.schemas.vehicle import Arm, CommandAck, CommandDone, FlyRoute, GeoPoint, Land, Takeoff
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import router, service_process
+from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
 pytestmark = pytest.mark.integration
@@ -37,7 +37,7 @@ def short_flight() -> list[msgspec.Struct]:
     ]
 
 
-def command(bus: ZenohBus, cmd: Any, timeout: float = 10.0) -> list[Any]:
+def command(bus: ZenohBus, cmd: Any, timeout: float = WAIT_S) -> list[Any]:
     """Publish one command; everything received until its CommandDone (or a rejection)."""
     bus.publish(reg.topic("vehicle/command"), cmd)
     got: list[Any] = []
@@ -95,7 +95,7 @@ def test_short_flight_over_the_mesh(mesh: tuple[str, Path]) -> None:
     ep, tmp = mesh
     with service_process(vehicle_args(ep), tmp / "vehicle.log"), ZenohBus(endpoint=ep) as bus:
         subscribed(bus)
-        assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0), (tmp / "vehicle.log").read_text()
+        assert not bus.wait_for({"uav1/vehicle"}, timeout=WAIT_S), (tmp / "vehicle.log").read_text()
         seen: list[Any] = []
         for cmd in short_flight():
             out = command(bus, cmd)
@@ -119,7 +119,7 @@ def test_rejected_command_and_malformed_input_over_the_mesh(mesh: tuple[str, Pat
     ep, tmp = mesh
     with service_process(vehicle_args(ep), tmp / "vehicle.log"), ZenohBus(endpoint=ep) as bus:
         subscribed(bus)
-        assert not bus.wait_for({"uav1/vehicle"}, timeout=15.0)
+        assert not bus.wait_for({"uav1/vehicle"}, timeout=WAIT_S)
         bus.publish_raw("harpia/uav1/vehicle/command", b'{"type": "teleport", "cmd_id": 9}')
         out = command(bus, Takeoff(cmd_id=5, alt_m=10.0))
         ack = next(m for m in out if isinstance(m, CommandAck))

@@ -104,6 +104,7 @@ def _assert_clean(r: subprocess.CompletedProcess[str], c: dict[str, Any]) -> Non
         assert w in lines[0], (what, w, lines[0])
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 def test_map_check_cli_refuses_every_map_case(tmp_path: Path) -> None:
     cases = [(c, materialize(c, tmp_path)) for c in CASES if c["kind"] == "map"]
     with ThreadPoolExecutor(max_workers=2) as pool:
@@ -118,6 +119,7 @@ def test_map_check_cli_refuses_every_map_case(tmp_path: Path) -> None:
 PLAN_SAMPLE = ["mission_unknown_region.json", "mission_non_utf8.json", "profile_inf.toml"]
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 def test_plan_cli_refuses_mission_and_profile_cases(tmp_path: Path) -> None:
     by_file = {c.get("file"): c for c in CASES}
     jobs = []
@@ -130,6 +132,7 @@ def test_plan_cli_refuses_mission_and_profile_cases(tmp_path: Path) -> None:
         _assert_clean(r, c)
 
 
+@pytest.mark.integration  # `python -m harpia` processes
 def test_up_cli_refuses_every_config_case(tmp_path: Path) -> None:
     cases = [(c, materialize(c, tmp_path)) for c in CASES if c["kind"] == "config"]
     for c, p in cases:

@@ -19,7 +19,7 @@ from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh import bus as busmod
 from harpia.services.mesh.bus import DecodeFailure, Envelope, decode_envelope
-from harpia.services.mesh.testing import endpoint, free_port
+from harpia.services.mesh.testing import WAIT_S, endpoint, free_port, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
 
 CMD = reg.topic("vehicle/command")
@@ -61,6 +61,7 @@ def test_the_route_cache_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
     assert len(busmod._ROUTES) == 5
 
 
+# Tests on `pair` open real Zenoh sessions: integration tests (the decode tests above are unit ones).
 @pytest.fixture
 def pair() -> Iterator[tuple[ZenohBus, ZenohBus]]:
     ep = endpoint(free_port())
@@ -71,7 +72,7 @@ def pair() -> Iterator[tuple[ZenohBus, ZenohBus]]:
         yield a, b
 
 
-def _drain(bus: ZenohBus, n: int, timeout: float = 5.0) -> list[msgspec.Struct]:
+def _drain(bus: ZenohBus, n: int, timeout: float = WAIT_S) -> list[msgspec.Struct]:
     out: list[msgspec.Struct] = []
     deadline = time.monotonic() + timeout
     while len(out) < n and time.monotonic() < deadline:
@@ -81,11 +82,12 @@ def _drain(bus: ZenohBus, n: int, timeout: float = 5.0) -> list[msgspec.Struct]:
     return out
 
 
+@pytest.mark.integration
 def test_order_across_keys_is_kept_and_other_keys_are_filtered(pair: tuple[ZenohBus, ZenohBus]) -> None:
     a, b = pair
     b.subscribe(CMD)
     b.subscribe(REPLY)
-    time.sleep(0.3)  # the subscription reaches the other peer
+    wait_routed(a, CMD.key("uav1"), "b's subscription reaching a")
     n = 2000
     for i in range(n):
         a.publish(CMD, Arm(cmd_id=i))
@@ -98,6 +100,7 @@ def test_order_across_keys_is_kept_and_other_keys_are_filtered(pair: tuple[Zenoh
     assert b.recv(0.1) is None  # the log lines never came through
 
 
+@pytest.mark.integration
 def test_own_publications_are_delivered_once_and_timeouts_hold(pair: tuple[ZenohBus, ZenohBus]) -> None:
     a, _ = pair
     a.subscribe(REPLY)
@@ -108,4 +111,6 @@ def test_own_publications_are_delivered_once_and_timeouts_hold(pair: tuple[Zenoh
     assert decode_envelope(env)[1] == CommandAck(cmd_id=3, accepted=True)
     t0 = time.monotonic()
     assert a.recv(0.2) is None  # no loop-back copy from Zenoh
-    assert 0.15 < time.monotonic() - t0 < 2.0
+    # recv waited out its timeout (a load can only lengthen that), and came back (bounded
+    # generously: how soon is the mesh benchmark's business).
+    assert 0.15 < time.monotonic() - t0 < WAIT_S

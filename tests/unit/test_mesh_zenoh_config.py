@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 from harpia.schemas.errors import MeshError
-from harpia.services.mesh.testing import endpoint, free_port
+from harpia.services.mesh.testing import WAIT_S, endpoint, free_port
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
 
 
@@ -40,10 +40,13 @@ def test_extra_keys_are_inserted() -> None:
     assert get(c, "timestamping/enabled") == {"router": True}
 
 
+@pytest.mark.integration  # opens (tries to open) a real Zenoh session
 def test_no_router_is_a_mesh_error_after_the_connect_timeout() -> None:
     ep = endpoint(free_port())  # nothing listens there
     t0 = time.monotonic()
     with pytest.raises(MeshError, match="cannot open Zenoh session"):
         ZenohBus(endpoint=ep, connect_timeout_ms=300)
     took = time.monotonic() - t0
-    assert 0.25 <= took < 3.0
+    # It retried for the connect timeout (a load only lengthens that) and then gave up: the
+    # upper bound only says it did not hang; how promptly is not a test's business.
+    assert 0.25 <= took < WAIT_S

@@ -54,6 +54,7 @@ def _section(path: Path, key: str) -> Any:
     return json.loads(zenoh.Config.from_file(str(path)).get_json(key))
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_the_router_config_denies_by_default_and_listens_on_tls_only(certs: Path, tmp_path: Path) -> None:
     assert _gen(certs, tmp_path, "--uav", "uav1", "--uav", "uav2") == 0
     router = tmp_path / "router.json5"
@@ -80,6 +81,7 @@ def test_the_router_config_denies_by_default_and_listens_on_tls_only(certs: Path
     assert "router" not in {s["id"] for s in ac["subjects"]}  # no peer routers asked for
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_each_client_config_shows_its_own_certificate(certs: Path, tmp_path: Path) -> None:
     assert _gen(certs, tmp_path) == 0
     for i in acl.IDENTITIES:
@@ -89,6 +91,7 @@ def test_each_client_config_shows_its_own_certificate(certs: Path, tmp_path: Pat
         assert _section(tmp_path / f"{i.name}.json5", "mode") == "client"
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_peer_routers_get_a_connect_list_and_a_policy(certs: Path, tmp_path: Path) -> None:
     assert _gen(certs, tmp_path, "--listen", "tls/0.0.0.0:7447", "--peer", "tls/10.0.0.9:7447") == 0
     router = tmp_path / "router.json5"
@@ -101,6 +104,7 @@ def test_peer_routers_get_a_connect_list_and_a_policy(certs: Path, tmp_path: Pat
     assert "policy-router" in {p["id"] for p in _section(tmp_path / "a" / "router.json5", "access_control")["policies"]}
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 @pytest.mark.parametrize(
     ("args", "says"),
     [
@@ -118,6 +122,7 @@ def test_bad_options_exit_2_with_one_line(
     assert not (tmp_path / "router.json5").exists()
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_a_missing_certificate_is_named(certs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     partial = tmp_path / "partial"
     partial.mkdir()
@@ -133,6 +138,7 @@ def _openssl(*args: str) -> str:
     return subprocess.run(["openssl", *args], capture_output=True, text=True, check=True, timeout=10).stdout
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_make_certs_names_each_client_by_its_service_and_the_router_by_its_addresses(certs: Path) -> None:
     for name in ("vehicle", "mission", "operator"):
         assert f"CN = {name}" in _openssl("x509", "-in", str(certs / f"{name}.pem"), "-noout", "-subject")
@@ -143,6 +149,7 @@ def test_make_certs_names_each_client_by_its_service_and_the_router_by_its_addre
     assert (certs / "mission.key").stat().st_mode & 0o077 == 0  # private keys: owner only
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_make_certs_is_idempotent_and_reissues_what_went_stale(tmp_path: Path) -> None:
     first = make_certs(tmp_path)
     assert first and all(line.startswith("made") for line in first)
@@ -158,6 +165,7 @@ def test_make_certs_is_idempotent_and_reissues_what_went_stale(tmp_path: Path) -
     assert all(line.startswith("made") for line in make_certs(tmp_path))
 
 
+@pytest.mark.integration  # runs make-certs.sh / openssl (the certs fixture)
 def test_make_certs_refuses_bad_arguments(tmp_path: Path) -> None:
     for args in ([], [str(tmp_path), "--days", "zero"], [str(tmp_path), "--client", "a b"], [str(tmp_path), "--x"]):
         r = subprocess.run(["bash", str(MAKE_CERTS), *args], capture_output=True, text=True, timeout=10)

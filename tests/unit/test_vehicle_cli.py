@@ -33,6 +33,7 @@ def test_parse_key() -> None:
     assert parse_key("00" * 32) == bytes(32)
 
 
+@pytest.mark.integration  # service and bridge processes
 def test_service_and_bridge_bad_input_exit_2() -> None:
     for args in (
         ["-m", "harpia.services.vehicle.service", "--faults", "/nonexistent.toml"],

@@ -29,12 +29,14 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
+from harpia.bench.report import header
 from harpia.deploy.config import LauncherConfig, load_config, parse_config
 from harpia.deploy.launcher import Launcher
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import HarpiaError
 from harpia.schemas.vehicle import Arm
 from harpia.services.mesh.bus import decode_envelope
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mesh.testing import endpoint, free_port, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus, close_session, make_config, open_session, undeclare
 
@@ -267,20 +269,16 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
     o, r, rl = rt["ours"], rt["raw"], rt["rawloop"]
     ratio50, ratio99 = o["p50"] / r["p50"], o["p99"] / r["p99"]
     lines = [
-        "# Mesh benchmark",
-        "",
-        f"Reproduce: `{' '.join(['python -m harpia.deploy.bench', *argv])}`",
-        "",
-        f"Machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
-        f"eclipse-zenoh {version('eclipse-zenoh')}, msgspec {version('msgspec')}; "
-        f"2 cores shared with other work while measured: read the ratios, the absolute figures move with the load. "
-        f"Run at {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        header("Mesh benchmark", ["python", "-m", "harpia.deploy.bench", *argv]),
+        f"{platform.python_implementation()}, eclipse-zenoh {version('eclipse-zenoh')}, msgspec {version('msgspec')}; "
+        "read the ratios, the absolute figures move with the load. "
+        "Analysis (hand-written, not regenerated): [mesh-analysis.md](mesh-analysis.md).",
         "",
         "## Round trip between two processes through the router (loopback)",
         "",
         f"{rt['n']} round trips each, interleaved in rounds; payload {rt['payload_bytes']} B "
-        "(an `Arm` command as msgspec JSON; our echo answers with a 107 B `CommandAck`, the raw echo "
-        "with the same 68 B). *Ours*: ZenohBus publish -> echo service (runner.Service: decode, core, "
+        "(an `Arm` command as msgspec JSON; our echo answers with a `CommandAck`, the raw echo "
+        "with the same bytes). *Ours*: ZenohBus publish -> echo service (runner.Service: decode, core, "
         "stamp, encode, publish) -> ZenohBus recv + decode. *Raw*: the same bytes through plain Zenoh "
         "sessions with our QoS (reliable, block) and client config, received as our Bus receives (the "
         "default callback into a queue read by the client), echoed from the subscriber "
@@ -318,40 +316,6 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
         "|---|---|",
     ]
     lines += [f"| {k} | {fmt_runs(v)} |" for k, v in st.items()]
-    lines += [
-        "",
-        "## Reading the figures",
-        "",
-        "- Latency: the ratio is set by a roughly fixed cost of our code over raw (~40-55 µs p50 on "
-        "2026-12-13), so it reads worse when the machine is quiet (raw ~85 µs: 1.6x) than loaded "
-        "(raw ~170-300 µs: 1.3-1.45x). Where it goes (same runs, instrumented): client side ~10 µs "
-        "(building, encoding and publishing the command 11 µs vs a raw put 4.4 µs; recv + decode "
-        "~3 µs), echo side ~20 µs (decode, core, stamp 6-9 µs p50 in the process; publish = the put, "
-        "as raw's), and the one hand-off to the service loop 5-10 µs (raw loop vs in-callback echo). "
-        "Warm in a tight loop the same Python work costs ~2-4 µs per end: after every blocking wait "
-        "it runs on cold caches, 2-3x slower, and the longer a process runs the more it loses the "
-        "2 shared cores to other work. Neither reliability (raw uses our RELIABLE + BLOCK) nor the "
-        "per-drone wildcard subscription (tried exact keys: same figures) nor GC (4 collections in "
-        "20,000 messages) explains it.",
-        "- What the Bus does to stay close to raw: its one subscriber per drone hands Zenoh's thread "
-        "nothing but the queue's C `put`, takes remote samples only and delivers its own "
-        "publications itself; decoding caches (topic, decoder) per "
-        "key, publishing caches (key, publisher) per topic, and the loop reads the clock only when "
-        "it has a deadline. Before the single C-put subscriber (a Python filter callback that also "
-        "saw the bus's own publications loop back) the same benchmark gave 17-34k msg/s and p50 "
-        "ratios of 1.2-2.0x.",
-        "- Not done, measured: zenoh-python runs a default callback on a Python thread of its own, "
-        "one hand-off more than a callback run directly on Zenoh's receive thread "
-        "(`handlers.Callback(fn, indirect=False)`). Direct took ours from 1.50-1.59x to 1.34-1.48x "
-        "of the same raw (interleaved, one run, 2026-12-13), but then Zenoh's receive thread waits "
-        "for the GIL whenever the service is busy in Python, stalling that session's network I/O "
-        "(keep-alives included) in the CPU-starved cases where leases already expire (fleet.md); "
-        "kept off.",
-        "- Throughput: pipelined, the loop's per-message Python work (callback, queue, decode, step, "
-        "stamp, encode, publish) bounds the rate; the raw echo does a single `put` per message.",
-        "- Start-up: processes start in parallel; the slowest service sets the figure. Echo meshes "
-        "show the launcher's own cost; the shipped config is bounded by its heaviest import (planning).",
-    ]
     if "shipped config" in SLOWEST:
         per = sorted(SLOWEST["shipped config"].items(), key=lambda kv: -kv[1])
         lines += [
@@ -378,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(args_in)
     if args.raw_echo:
         return raw_echo(args.endpoint, 600.0, args.loop)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="harpia-bench-") as d:
@@ -387,11 +352,9 @@ def main(argv: list[str] | None = None) -> int:
         print("start-up ...", file=sys.stderr, flush=True)
         st = bench_startup([int(x) for x in args.sizes.split(",")], args.repeats, tmp)
     text = report(rt, st, args_in)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    atomic_write_text("--out", args.out, text)
     print(text)
-    print(f"written to {out}", file=sys.stderr)
+    print(f"written to {args.out}", file=sys.stderr)
     return 0
 
 

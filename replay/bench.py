@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import signal
 import statistics
 import subprocess
@@ -29,6 +28,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from harpia.bench.report import header
 from harpia.replay.reader import read_recording
 from harpia.replay.recorder import Recorder
 from harpia.replay.writer import RecordingWriter
@@ -36,6 +36,7 @@ from harpia.schemas import topics as reg
 from harpia.schemas.mission import ActionFeedback
 from harpia.schemas.telemetry import Telemetry
 from harpia.services.mesh.bus import Envelope
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 TARGET = 50_000
 SIZE = 200
@@ -204,15 +205,12 @@ def bench_process(kind: str, n: int, tmp: Path, rate: float = 0.0) -> dict[str, 
 
 def report(res: dict[str, Any], args: argparse.Namespace) -> str:
     w, ws, ratio = res["writer_fast"], res["writer_stock"], res["zstd_ratio"]
+    opts = {"--n": args.n, "--repeat": args.repeat, "--process-repeat": args.process_repeat}
     lines = [
-        "# Recorder benchmark",
-        "",
-        f"Reproduce: `python -m harpia.replay.bench --n {args.n} --repeat {args.repeat} "
-        f"--process-repeat {args.process_repeat}` (or `harpia bench recorder`).",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared with other work while measured), "
-        f"Python {platform.python_version()}; {time.strftime('%Y-%m-%d %H:%M')}; "
-        f"load average {res['load'][0]:.1f} at the start, {res['load'][1]:.1f} at the end (2 cores: above 2 "
-        "means other work was competing for the CPU).",
+        header("Recorder benchmark", ["python", "-m", "harpia.replay.bench", *(f"{k}={v}" for k, v in opts.items())]),
+        f"Load average {res['load'][0]:.1f} at the start, {res['load'][1]:.1f} at the end ({os.cpu_count()} cores: "
+        "above that, other work was competing for the CPU). "
+        "Analysis (hand-written, not regenerated): [recorder-analysis.md](recorder-analysis.md).",
         f"Messages: {SIZE} B JSON (ActionFeedback on `mission/dispatch`, no Foxglove channel derived) and "
         f"Telemetry (~{len(telemetry_payload(1))} B, one `/foxglove/location` derived per message). "
         "Chunks: zstd, 64 KiB, each flushed to the OS when complete.",
@@ -248,16 +246,7 @@ def report(res: dict[str, Any], args: argparse.Namespace) -> str:
             f"{p['dropped']} | {p['recorder_rate']:,.0f} | {p['recorder_rate'] / TARGET:.1f}x | "
             f"{p['written_total']:,} | {p['peak_backlog']:,} |"
         )
-    lines += [
-        "",
-        "Notes: the recorder's Zenoh subscription feeds an unbounded FIFO inbox and the publishers use "
-        "reliable delivery with congestion control BLOCK (the registry's QoS), so a recorder slower than "
-        "its publishers builds a backlog (shown above) instead of dropping; the process rate is bounded "
-        "by the publisher when the backlog stays small. The gap between the in-process loop and the "
-        "process behind the router is the receiving side: Zenoh's callback thread and the loop share "
-        "the GIL, and the Python queue between them costs a few microseconds a message.",
-        "",
-    ]
+    lines += [""]
     return "\n".join(lines)
 
 
@@ -268,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--process-repeat", type=int, default=2, help="repeats of each burst over the mesh")
     ap.add_argument("--out", default="docs/bench/recorder.md")
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     fb = [feedback_payload(i) for i in range(args.n)]
     tel = [telemetry_payload(i) for i in range(args.n)]
     res: dict[str, Any] = {"load": [os.getloadavg()[0], 0.0]}
@@ -287,8 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(res["process"]), file=sys.stderr)
     res["load"][1] = os.getloadavg()[0]
     text = report(res, args)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
+    atomic_write_text("--out", args.out, text)
     print(text)
     dropped = sum(p["dropped"] for p in res["process"])
     return 0 if dropped == 0 else 1

@@ -28,11 +28,13 @@ from importlib.metadata import version
 from pathlib import Path
 
 import zenoh
+from harpia.bench.report import header
 from harpia.deploy.secure.gen_configs import generate
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mesh.testing import free_port, service_process, stop_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
 
@@ -155,12 +157,12 @@ def measure(rounds: int, n: int, opens: int) -> dict[str, dict[str, float]]:
 def report(res: dict[str, dict[str, float]], argv: list[str]) -> str:
     base = res["tcp"]
     lines = [
-        "# Secure profile cost: plain TCP vs mutual TLS vs mutual TLS + access control",
-        "",
-        f"Reproduce: `python -m harpia.deploy.secure.bench {' '.join(argv)}`".rstrip() + "",
-        "",
-        f"Machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
-        f"eclipse-zenoh {version('eclipse-zenoh')}; 2 cores shared with other work: read the ratios.",
+        header(
+            "Secure profile cost: plain TCP vs mutual TLS vs mutual TLS + access control",
+            ["python", "-m", "harpia.deploy.secure.bench", *argv],
+        ),
+        f"{platform.python_implementation()}, eclipse-zenoh {version('eclipse-zenoh')}. "
+        "Profiles were measured interleaved, so compare the ratios; absolute figures move with the load.",
         "Each profile: its own router process and a real echo service process (the vehicle identity) on",
         "127.0.0.1; the client is the mission identity. Profiles interleaved round by round.",
         "",
@@ -195,10 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--opens", type=int, default=5, help="session opens per round and profile")
     ap.add_argument("--out", default="docs/bench/secure.md")
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     res = measure(args.rounds, args.n, args.opens)
     text = report(res, sys.argv[1:] if argv is None else argv)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
+    atomic_write_text("--out", args.out, text)
     print(text)
     return 0
 

@@ -13,20 +13,22 @@ would have landed with the reserve at every base (flown again on the same wind, 
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import time
 from collections.abc import Sequence
+from importlib.metadata import version
 from typing import Literal
 
 import numpy as np
+from harpia.bench.report import header
 from harpia.schemas.fault import FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
 from harpia.services.fault import sim, vehicle_loop
 from harpia.services.fault.core import make_core
 from harpia.services.fault.network import load_pgmpy, ratio_prior
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.vehicle.wind import WindConfig
 
 RATE = 0.042
@@ -226,10 +228,9 @@ def report(
     import_s: float,
 ) -> str:
     lines = [
-        "# Fault detection benchmark",
-        "",
-        f"Reproduce: `python -m harpia.services.fault.bench {' '.join(argv)}`".rstrip() + "  ",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, 2 shared cores; run took {wall_s:.0f} s.",
+        header("Fault detection benchmark", ["python", "-m", "harpia.services.fault.bench", *argv]),
+        f"The run took {wall_s:.0f} s. "
+        "Analysis (hand-written, not regenerated): [fault-analysis.md](fault-analysis.md).",
         "",
         "## What is measured",
         "",
@@ -248,7 +249,8 @@ def report(
         "Whole core step for a query (estimate at the query's telemetry seq, network from the per-plan",
         "cache, exact chain inference, decision). `first` = first query of a plan (builds the network).",
         "`full query` = inference over the whole plan; `pgmpy` = the same network and evidence answered",
-        "by pgmpy 1.1 VariableElimination (one query variable), and its model build. Same run, side by side.",
+        f"by pgmpy {version('pgmpy')} VariableElimination (one query variable), and its model build. "
+        "Same run, side by side.",
         f"(pgmpy's import, once per process and only for the pgmpy engine: {import_s:.1f} s, not counted.)",
         "",
         "| actions | median ms | p99 ms | first (build) ms | full query ms | pgmpy query ms | pgmpy build ms "
@@ -277,7 +279,6 @@ def report(
         "the planner keeps the nominal rate). Landing safely = final battery >= 5 % and never depleted.",
         "A replan is unnecessary when the plan it replaced, flown on (same wind), would have finished:",
         "every base reached with >= 5 % and never airborne at <= 20 % before an action (the abort rule).",
-        "The paper reports 97.5 % of missions landing with >= 5 %.",
         "",
         "| rule | health | missions | landed >= 5 % | completed | returned | depleted | replans / mission "
         "| unnecessary replans | min final % |",
@@ -317,18 +318,7 @@ def report(
             f"| {q['returned_pct']:.1f} % | {q['failsafe_pct']:.1f} % | {q['replans']:.2f} "
             f"| {q['unnecessary']:.0f} / {q['replans_total']:.0f} |"
         )
-    lines += [
-        "",
-        "Notes: at health 0.3 most of these missions have no plan at the real rate (a 1 km survey takes",
-        "~40 % of a battery): the right answer is a replan that finds none, then return and land, which",
-        "is what `returned` counts for bayes. The few bayes missions below 5 % in the simulated sweep",
-        "(health 0.3 with wind) were lost on the first leg: the only decision before it had no data yet,",
-        "and at the first query after it no base was reachable with the reserve any more; a rule that",
-        "decides only between actions cannot save them. The 20 % abort rule and a planner that plans",
-        "down to 15 % after a region (the original's margin) conflict: such plans end in `return`;",
-        "the planner's region margin should be above abort_pct.",
-        "",
-    ]
+    lines += [""]
     return "\n".join(lines)
 
 
@@ -340,6 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=2, help="vehicle seeds per map x health x wind")
     ap.add_argument("--out", default="docs/bench/fault.md")
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     if min(args.plans, args.goals, args.reps, args.seeds) < 1:
         print("harpia-fault-bench: error: --plans, --goals, --reps and --seeds must be >= 1", file=sys.stderr)
         return 2
@@ -369,8 +360,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         time.perf_counter() - t0,
         import_s,
     )
-    with open(args.out, "w", encoding="utf-8") as f:
-        f.write(text)
+    atomic_write_text("--out", args.out, text)
     print(args.out)
     return 0
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shlex
 import signal
 import socket
 import statistics
@@ -34,8 +35,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from harpia.bench.report import header
 from harpia.schemas.errors import InputError, MeshError
 from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 SERVICES = ("vehicle", "paths", "planning", "fault", "goals", "mission")
 MAPS = ("campus", "farm")
@@ -266,9 +269,10 @@ def observe(endpoint: str, out: str, lease_ms: int = 0) -> int:
             undeclare(s)
     finally:
         close_session(session)
-    with open(out, "w") as f:
-        for t, key, payload in list(got):
-            f.write(json.dumps({"t": t, "key": key, "p": payload.decode("utf-8", "replace")}) + "\n")
+    text = "".join(
+        json.dumps({"t": t, "key": key, "p": p.decode("utf-8", "replace")}) + "\n" for t, key, p in list(got)
+    )
+    atomic_write_text("--out", out, text)
     return 0
 
 
@@ -685,7 +689,7 @@ def _fly(
         d = missions[i]
         starts[uav] = MissionStart(
             mission=parse_mission(d.mission, resolve_map(d.map), profile, uav),
-            engine=engine,  # type: ignore[arg-type]  # one of the CLI's --engine choices
+            engine=engine,
             uav=uav,
         )
     extra = {"transport/link/tx/lease": lease_ms} if lease_ms else None
@@ -929,53 +933,30 @@ def limits(rows: list[dict[str, Any]]) -> list[str]:
         if per > 0:
             room = big["mem_available_mb"]["before"] / per
             out.append(
-                f"- Memory is not the limit: {per:.0f} MB per drone (MemAvailable drop at N={big['drones_asked']};"
+                f"- Memory: {per:.0f} MB per drone (MemAvailable drop at N={big['drones_asked']};"
                 f" the sum of VmHWM, {big['hwm_mb_per_drone']:.0f} MB, counts shared pages per process), so the free"
                 f" RAM would hold ~{room:.0f} drones."
             )
         one = min(ok, key=lambda r: r["drones_asked"])
         out.append(
-            f"- CPU is: the drones kept {big['cpu_busy_pct']} % of the cores busy at N={big['drones_asked']}; wall time"
+            f"- CPU: the drones kept {big['cpu_busy_pct']} % of the cores busy at N={big['drones_asked']}; wall time"
             f" per mission {one['mission_wall_s']['mean']} s at N={one['drones_asked']} ->"
             f" {big['mission_wall_s']['mean']} s at N={big['drones_asked']}, fault decision p99"
             f" {_lat('fault')(one)} -> {_lat('fault')(big)} ms."
         )
         out.append(
-            f"- The router is not: {big['router_cpu_s']} CPU s and {big['router_hwm_mb']:.0f} MB peak RSS"
+            f"- Router: {big['router_cpu_s']} CPU s and {big['router_hwm_mb']:.0f} MB peak RSS"
             f" at N={big['drones_asked']}."
         )
     return out
 
 
-NOTES = (
-    "Mechanisms behind the figures:",
-    "",
-    "- The simulated drones fly as fast as the CPU allows (a 10-40 min mission in ~1 s wall alone), so N drones",
-    "  at once is a worst case: every service of every drone is busy at the same time. Latencies grow with N",
-    "  because 7N processes share 2 cores. No seq gap appeared at any N; requests left unanswered (`control",
-    "  lost` > 0) only where the services that should answer had been killed (the lease, below).",
-    "- `aborted` is the mission manager's own decision (fault detection judging the battery short for the next",
-    "  action), not a mesh failure; the seq and pairing checks of those recordings are clean.",
-    "- With the default 1 s Zenoh lease (zenoh_bus.make_config), a router or client starved of CPU for more than",
-    "  1 s drops sessions; every liveliness token goes with them, and each drone's launcher (joining an",
-    "  external router, `[mesh] router = false`) takes the lost tokens for frozen services and kills them. Its",
-    "  guard against router hiccups (`_router_settled`) only covers a router it runs itself. A message published",
-    "  while a session is down is lost, with no retry: at N=32 one goal manager's DistanceRequest was never",
-    "  answered and that mission stalled until the timeout.",
-    "- A longer lease for the router and the services (a Zenoh config file; `N@LEASE_MS` in --sizes) moves the",
-    "  limit but does not remove it: each launcher's own session keeps the 1 s lease (the Launcher takes no",
-    "  Zenoh config), and the 32 launchers share this runner process.",
-    "- Each drone's launcher lives in a thread that stays alive until the fleet stops: the launcher sets",
-    "  PR_SET_PDEATHSIG, which fires when the *thread* that spawned a child exits.",
-)
-
-
 def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> None:
-    """The figures as markdown; the analysis of what limits N is in the hand-written part below."""
+    """The figures as markdown; the analysis of what limits N is hand-written, in fleet-analysis.md."""
     lines = [
-        "# Several drones on one mesh: load test (issue 8 item 5)",
-        "",
-        f"Command: `{cmd}` ({os.cpu_count()} cores shared with other work; load average at start {load}).",
+        header("Several drones on one mesh: load test (issue 8 item 5)", shlex.split(cmd)),
+        f"Load average at the start: {load}. "
+        "Analysis (hand-written, not regenerated): [fleet-analysis.md](fleet-analysis.md).",
         "",
         "Each drone has its own 7 processes (vehicle simulator, paths, planning, fault, goals, mission,",
         "recorder), started by its own Launcher joining ONE router; the missions (2-4 take_image goals on",
@@ -1011,10 +992,8 @@ def write_report(rows: list[dict[str, Any]], path: str, cmd: str, load: str) -> 
             f" {mem['min']} MB at the lowest; recordings complete: {r['recordings_complete']}"
             + (f"; limit: {r['limit']}" if r["limit"] else "")
         )
-    lines += ["", "## What limits N", "", *limits(rows), "", *NOTES, ""]
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    with open(path, "w") as f:
-        f.write("\n".join(lines))
+    lines += ["", "## What limits N (computed from the rows above)", "", *limits(rows), ""]
+    atomic_write_text("--report", path, "\n".join(lines))
 
 
 # ---- command line ------------------------------------------------------------------------------------
@@ -1045,6 +1024,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.servic
         ap.add_argument("--out", required=True)
         ap.add_argument("--lease-ms", type=int, default=0)
         a = ap.parse_args(argv[1:])
+        parse_check(ap, a, files=["--out"])
         orc: int = guarded(f"{prog} observe", lambda: observe(a.endpoint, a.out, a.lease_ms))
         return orc
     single = argv[:1] == ["run"]
@@ -1062,6 +1042,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.servic
     ap.add_argument("--batch", type=int, default=4, help="drones started at once")
     ap.add_argument("--work", default=os.path.join(tempfile.gettempdir(), "harpia-fleet"))
     a = ap.parse_args(argv[1:] if single else argv)
+    # Before the fleets fly: the report file and the work folder (recordings, logs).
+    parse_check(ap, a, files=[] if single else ["--report"], dirs=["--work"])
     maps = [m for m in a.maps.split(",") if m]
 
     def say(m: str) -> None:

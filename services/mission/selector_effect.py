@@ -17,7 +17,9 @@ import tempfile
 import time
 from typing import Any
 
+from harpia.bench.report import header
 from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mission.table3 import Scenario, feasible_regions, mission_for
 
 PLANNERS = ("visgraph", "auto", "rrt", "hga", "pfp")
@@ -50,7 +52,8 @@ def fly(sc: Scenario, seed: int, planner: str, out_dir: str) -> dict[str, Any]:
                 "--quiet",
             ]
         )
-        return execute(args, demo=False)
+        summary: dict[str, Any] = execute(args, demo=False)
+        return summary
     finally:
         os.unlink(path)
 
@@ -60,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--out", default="docs/bench/selector_missions.md")
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of missions
     scenarios = [Scenario(h, m, g) for m in ("campus", "farm") for h in (100, 50) for g in (4, 6)]
     t0 = time.monotonic()
     rows: dict[str, dict[str, float]] = {}
@@ -78,10 +82,12 @@ def main(argv: list[str] | None = None) -> int:
             rows[planner] = acc
     base = rows["visgraph"]
     lines = [
-        "# Path-planner selection at mission level",
-        "",
-        f"Command: `python -m harpia.services.mission.selector_effect --seeds {args.seeds}` "
-        f"({time.monotonic() - t0:.0f} s wall). The same {len(scenarios) * args.seeds} missions (campus and farm, "
+        header(
+            "Path-planner selection at mission level",
+            ["python", "-m", "harpia.services.mission.selector_effect", *(sys.argv[1:] if argv is None else argv)],
+        ),
+        f"The run took {time.monotonic() - t0:.0f} s wall. "
+        f"The same {len(scenarios) * args.seeds} missions (campus and farm, "
         "health 1.0 and 0.5, 4 and 6 take_image goals) flown end to end with each planner "
         "for every route.",
         "",
@@ -96,9 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{a['path_s'] / max(base['path_s'], 1e-9):.1f}x |"
         )
     lines.append("")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write("\n".join(lines))
+    atomic_write_text("--out", args.out, "\n".join(lines))
     print("\n".join(lines))
     return 0
 

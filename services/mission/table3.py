@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import os
+import shlex
 import statistics
 import sys
 import tempfile
@@ -21,9 +23,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from harpia.bench.report import header
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.geo import resolve_map
 from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.outpaths import atomic_path, atomic_write_text, make_out_dir, parse_check
 
 # The paper's Table 3: (health %, map, goals) -> (replans, AG/HGA, RRT, PFP, mean POPF time s).
 PAPER: dict[tuple[int, str, int], tuple[int, int, int, int, float]] = {
@@ -106,7 +110,8 @@ def fly(sc: Scenario, seed: int, mission: dict[str, Any], out_dir: str, timeout:
         add_run_args(ap, demo=False)
         argv = ["--map", sc.map, "--mission", path, "--health", str(sc.health / 100), "--seed", str(seed)]
         args = ap.parse_args([*argv, "--out", out_dir, "--timeout", str(timeout), "--quiet"])
-        return execute(args, demo=False)
+        summary: dict[str, Any] = execute(args, demo=False)
+        return summary
     finally:
         os.unlink(path)
 
@@ -146,34 +151,33 @@ def _row(sc: Scenario, runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def write_reports(rows: list[dict[str, Any]], out_dir: str, cmd: str, seeds: int, wall: float) -> None:
-    os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "table3.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    make_out_dir("--out", out_dir)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text("--out", os.path.join(out_dir, "table3.csv"), buf.getvalue())
     cols = list(rows[0])
     total = sum(r["runs"] for r in rows)
     landed_ok = sum(r["landed_ge_5pct"] for r in rows)
     completed = sum(r["completed"] for r in rows)
     viol = sum(r["nfz_violations"] for r in rows)
     lines = [
-        "# Table 3 of the paper, reproduced end to end",
-        "",
-        f"Command: `{cmd}` ({seeds} seeds per scenario, {total} missions, "
-        f"{wall / 60:.1f} min wall on this 2-core machine).",
+        header("Table 3 of the paper, reproduced end to end", shlex.split(cmd)),
+        f"{seeds} seeds per scenario, {total} missions, {wall / 60:.1f} min wall.",
         "Every mission runs the whole mesh as processes (vehicle simulator, paths, planning, fault, goals, mission,",
-        "recorder) in simulated time. Path-planner columns are routes per mission; `paper_*` are the paper's figures.",
+        "recorder) in simulated time. Path-planner columns are routes per mission; `paper_*` columns are quoted from",
+        "the paper's Table 3 (its runs, not measured here).",
         "",
         f"- missions completed: {completed}/{total}; no-fly-zone violations: {viol};"
-        f" landed with >= 5 % battery: {landed_ok}/{total} (paper: 97.5 %)",
+        f" landed with >= 5 % battery: {landed_ok}/{total} (the paper reports 97.5 %: quoted, not measured here)",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
     ]
     lines += ["| " + " | ".join("" if r[c] is None else str(r[c]) for c in cols) + " |" for r in rows]
     lines += ["", "![replans and landing battery per health](table3.png)", ""]
-    with open(os.path.join(out_dir, "table3.md"), "w") as f:
-        f.write("\n".join(lines))
+    atomic_write_text("--out", os.path.join(out_dir, "table3.md"), "\n".join(lines))
     _plot(rows, os.path.join(out_dir, "table3.png"))
 
 
@@ -199,7 +203,8 @@ def _plot(rows: list[dict[str, Any]], path: str) -> None:
     a2.set(xlabel="battery health (%)", ylabel="lowest landing battery (%)", title="Battery at landing")
     a1.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path("--out", path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -210,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default="", help="e.g. campus:50 to run one map/health")
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args(argv)
+    # Before the hour of missions: the reports' folder and the recordings' folder.
+    parse_check(ap, args, dirs=["--out", "--runs-dir"])
     t0 = time.monotonic()
     regions = {m: feasible_regions(m) for m in ("farm", "campus")}
     rows = []

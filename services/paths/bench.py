@@ -3,10 +3,13 @@
 Scenarios: every base/region pair of the shipped maps, and random fields of 20 overlapping
 rotated squares with start and goal about 1 km apart. Per planner: time per route (median, p90),
 length / visibility-graph optimum (median, max), valid routes (by CollisionModel.route_ok) and
-honest "no route" answers. OMPL's planners (RRTConnect + path simplifier, RRT*, InformedRRT*,
-BIT* at 0.05 / 0.2 / 1 s) get the same collision model (a motion validator calling the same
-whole-segment check). Everything runs in one process, one after the other, so ratios are fair
-even on a shared machine. Writes docs/bench/paths.md.
+honest "no route" answers. rrt, hga and pfp by default use the visibility graph's corners
+(sampling, initial population, snapping); on the random fields they also run unseeded
+(`use_corners=False`), the like-for-like comparison with OMPL, which has no such help. OMPL's
+planners (RRTConnect + path simplifier, RRT*, InformedRRT*, BIT* at 0.05 / 0.2 / 1 s) get the
+same collision model (a motion validator calling the same whole-segment check). Everything runs
+in one process, one after the other, so ratios are fair even on a shared machine. Writes
+docs/bench/paths.md.
 """
 
 from __future__ import annotations
@@ -21,16 +24,24 @@ from typing import Any
 
 import numpy as np
 import shapely
+from harpia.bench.report import header
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.frame import EnuFrame
 from harpia.schemas.geo import FarmMap, map_from_geojson, resolve_map
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths import planners, visgraph
 from harpia.services.paths.collision import CollisionModel, collision_model
 from harpia.services.paths.route import XY, Route
 from shapely import affinity
 
 OURS = ("visgraph", "rrt", "hga", "pfp")
+# The search planners again without the visibility graph's corners: the figures to set beside
+# OMPL's and the original's, neither of which had an exact planner to borrow corners from.
+UNSEEDED = ("rrt", "hga", "pfp")
+# The original Harpia's wall time per route (s) and PFP's share of feasible routes, quoted from
+# its own logs (its machine, not this one; never measured here).
 ORIGINAL_S = {"hga": (124.0, 133.0), "rrt": (1.5, 2.1), "pfp": (44.0, 63.0)}
+ORIGINAL_PFP_FEASIBLE = "36–40 %"
 OMPL_BUDGETS = (0.05, 0.2, 1.0)
 REPO = Path(__file__).resolve().parent.parent.parent
 
@@ -128,13 +139,20 @@ HEADER = [
 ]
 
 
-def run_ours(cm: CollisionModel, o: XY, d: XY, opt: float, seed: int, tallies: dict[str, Tally]) -> None:
-    for name in OURS:
+def run_ours(
+    cm: CollisionModel, o: XY, d: XY, opt: float, seed: int, tallies: dict[str, Tally], unseeded: bool = False
+) -> None:
+    """Each planner on the pair, same seed; with `unseeded`, also rrt/hga/pfp without corners."""
+    runs = [(name, name, True) for name in OURS]
+    if unseeded:
+        runs += [(f"{name} unseeded", name, False) for name in UNSEEDED]
+    for label, name, seeded in runs:
+        opts = {} if seeded else {"use_corners": False}
         t0, c0 = time.perf_counter(), time.process_time()
-        r = planners.run(name, cm, o, d, np.random.default_rng(seed))
+        r = planners.run(name, cm, o, d, np.random.default_rng(seed), **opts)
         dt, dc = time.perf_counter() - t0, time.process_time() - c0
         pts = list(r.points) if isinstance(r, Route) else None
-        tallies[name].add(dt, pts, r.length_m if isinstance(r, Route) else 0.0, opt, cm, dc)
+        tallies[label].add(dt, pts, r.length_m if isinstance(r, Route) else 0.0, opt, cm, dc)
 
 
 def ompl_runner(cm: CollisionModel) -> Any:
@@ -197,14 +215,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-ompl", action="store_true")
     ap.add_argument("--out", default=str(REPO / "docs" / "bench" / "paths.md"))
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     t_all = time.perf_counter()
-    lines = ["# Path planners: benchmark", ""]
-    cmd = "python -m harpia.services.paths.bench " + " ".join(argv if argv is not None else sys.argv[1:])
-    lines += [
-        f"Reproduce: `{cmd.strip()}` (all in one process, one after the other, on this 2-core machine "
-        "shared with other jobs: compare the columns, not absolute times across runs). Wall-clock times are "
-        "inflated by the other jobs; the CPU column (this process's CPU time) is the steadier figure. OMPL's "
-        "budgets are wall-clock budgets.",
+    cmd = ["python", "-m", "harpia.services.paths.bench", *(argv if argv is not None else sys.argv[1:])]
+    lines = [
+        header("Path planners: benchmark", cmd),
+        "All planners ran in this one process, one after the other: compare the columns, not absolute "
+        "times across runs. `CPU` is this process's CPU time, steadier than wall time when other work "
+        "shares the machine; OMPL's budgets are wall-clock budgets.",
+        "",
+        "Quality figures of rrt, hga and pfp (the default, seeded): each uses the exact planner's "
+        "(visibility graph's) corners, rrt to sample, hga for its initial population and mutations, all "
+        "three to snap the final path onto, so their length / optimum reflects that help. The rows "
+        "`unseeded` (random fields) run the same planners with `use_corners=False`: no corners, only "
+        "shortcuts and the elastic band, as OMPL gets its simplifier.",
         "",
     ]
 
@@ -243,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # --- random fields ----------------------------------------------------------------------
     lines += [f"## Random fields: 20 overlapping squares, start and goal 1 km apart ({args.fields} fields)", ""]
-    tallies = {n: Tally() for n in OURS}
+    tallies = {n: Tally() for n in (*OURS, *(f"{u} unseeded" for u in UNSEEDED))}
     ompl_names = [f"{k} {b:g} s" for k in ("RRTConnect+simplify", "RRT*", "InformedRRT*", "BIT*") for b in OMPL_BUDGETS]
     ompl_t = {n: Tally() for n in ompl_names}
     prep: list[float] = []
@@ -258,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         prep.append(time.perf_counter() - t0)
         o, d = field_pair(cm, np.random.default_rng(seed))
         opt = visgraph.shortest_length(cm, o, d)
-        run_ours(cm, o, d, opt, seed, tallies)
+        run_ours(cm, o, d, opt, seed, tallies, unseeded=True)
         if not args.no_ompl:
             run = ompl_runner(cm)
             for kind in ("RRTConnect+simplify", "RRT*", "InformedRRT*", "BIT*"):
@@ -269,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
                     dt, dc, pts, length = run(kind, o, d, bud)
                     ompl_t[f"{kind} {bud:g} s"].add(dt, pts, length, opt, cm, dc)
         print(f"[bench] field {seed} done", file=sys.stderr, flush=True)
-    lines += [*HEADER, *[tallies[n].row(n) for n in OURS]]
+    lines += [*HEADER, *[tallies[n].row(n) for n in tallies]]
     if not args.no_ompl:
         lines += [ompl_t[n].row("OMPL " + n) for n in ompl_names if ompl_t[n].times]
     lines += [
@@ -305,26 +329,27 @@ def main(argv: list[str] | None = None) -> int:
     lines += [""]
 
     # --- the original -----------------------------------------------------------------------
+    # Wall time against wall time: the original's figures are wall-clock times from its logs.
     lines += [
-        "## Against the original Harpia's planners (times from its logs)",
+        "## Against the original Harpia's planners",
         "",
-        "| planner | original s per route | ours: median wall ms (random fields) | speed-up (wall) "
-        "| median CPU ms | speed-up (CPU) |",
+        "The original's times (wall clock, per route) and its PFP's share of feasible routes "
+        f"({ORIGINAL_PFP_FEASIBLE}) are quoted from its own logs, measured on another machine on its own "
+        "maps, not in this run; ours are this run's median wall time on the random fields above. "
+        "The ratio is therefore an order of magnitude, not a like-for-like measurement.",
+        "",
+        "| planner | original s per route (its logs) | ours | median wall ms | original / ours (wall) | valid |",
         "|---|---|---|---|---|---|",
     ]
     for name, (lo, hi) in ORIGINAL_S.items():
-        med = float(np.median(tallies[name].times))
-        cpu = float(np.median(tallies[name].cpu))
-        lines.append(
-            f"| {name} | {lo:g}–{hi:g} | {med * 1e3:.1f} | {lo / med:,.0f}–{hi / med:,.0f} x | "
-            f"{cpu * 1e3:.1f} | {lo / cpu:,.0f}–{hi / cpu:,.0f} x |"
-        )
-    lines += [
-        "",
-        "The original PFP returned a feasible route 36–40 % of the time; ours: see the valid column "
-        "(every route returned is checked by CollisionModel.route_ok; none invalid is ever returned).",
-        "",
-    ]
+        for label in (name, f"{name} unseeded"):
+            ta = tallies[label]
+            med = float(np.median(ta.times))
+            lines.append(
+                f"| {name} | {lo:g}–{hi:g} | {label} | {med * 1e3:.1f} | {lo / med:,.0f}–{hi / med:,.0f} x "
+                f"| {100.0 * ta.valid / max(len(ta.times), 1):.1f} % |"
+            )
+    lines += [""]
 
     # --- coverage and the table ---------------------------------------------------------------
     lines += [
@@ -345,8 +370,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{sum(c.spray_m for c in costs):,.0f} |"
         )
     lines += ["", f"Total bench time: {time.perf_counter() - t_all:.0f} s."]
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    atomic_write_text("--out", args.out, "\n".join(lines) + "\n")
     print(f"[bench] wrote {args.out}", file=sys.stderr)
     return 0
 

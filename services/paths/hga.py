@@ -19,7 +19,7 @@ import numpy as np
 from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult, polyline_length
-from harpia.services.paths.smooth import refine
+from harpia.services.paths.smooth import NO_CORNERS, refine
 from harpia.services.paths.visgraph import finish, graph_for, search_ends
 
 NAME = "hga"
@@ -85,14 +85,18 @@ def plan(
     local_every: int = 5,
     local_top: int = 4,
     seeded: float = 0.4,
+    use_corners: bool = True,
     **options: object,
 ) -> RouteResult:
+    """use_corners=False: no visibility-graph corners for the initial population, the greedy
+    walks, the mutation jumps or the snapping (the benchmark's unseeded variant, like for like
+    with OMPL); the default uses them."""
     ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
     if not isinstance(ends, tuple):
         return ends
     o_xy, d_xy, head, tail = ends
     o, d = np.asarray(o_xy, dtype=np.float64), np.asarray(d_xy, dtype=np.float64)
-    corners = graph_for(cmodel).nodes
+    corners = graph_for(cmodel).nodes if use_corners else NO_CORNERS
     minx, miny, maxx, maxy = cmodel.boundary.bounds
     span = max(maxx - minx, maxy - miny)
     penalty = 2.0 * span

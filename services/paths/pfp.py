@@ -27,7 +27,7 @@ import shapely
 from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult
-from harpia.services.paths.smooth import refine
+from harpia.services.paths.smooth import NO_CORNERS, refine
 from harpia.services.paths.visgraph import finish, graph_for, search_ends
 from scipy.special import ndtr
 
@@ -149,9 +149,12 @@ def plan(
     delta: float = 0.05,
     cells: int = 300,
     max_expand: int = 200_000,
+    use_corners: bool = True,
     **options: object,
 ) -> RouteResult:
-    """rng unused: the field and the search are deterministic."""
+    """rng unused: the field and the search are deterministic. use_corners=False: the grid path
+    is shortened without snapping to visibility-graph corners (the benchmark's unseeded variant);
+    the default snaps."""
     ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
     if not isinstance(ends, tuple):
         return ends
@@ -164,6 +167,6 @@ def plan(
     cells_path = best_first(f, a, b, math.dist(o, d), max_expand)
     if cells_path is None:
         return NoRoute("pfp: the destination is not reachable through cells meeting the chance constraint", NAME)
-    corners: FloatArray = graph_for(cmodel).nodes
+    corners: FloatArray = graph_for(cmodel).nodes if use_corners else NO_CORNERS
     path = refine(cmodel, [o, *cells_path, d], corners, elastic=True)
     return finish(cmodel, head, path, tail, NAME)

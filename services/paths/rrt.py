@@ -17,7 +17,7 @@ import numpy as np
 from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import FloatArray
 from harpia.services.paths.route import XY, NoRoute, RouteResult, polyline_length
-from harpia.services.paths.smooth import refine
+from harpia.services.paths.smooth import NO_CORNERS, refine
 from harpia.services.paths.visgraph import finish, graph_for, search_ends
 
 NAME = "rrt"
@@ -125,15 +125,18 @@ def plan(
     patience: int = 2,
     max_iter: int = 1500,
     step_m: float | None = None,
+    use_corners: bool = True,
     **options: object,
 ) -> RouteResult:
+    """use_corners=False: no visibility-graph corners to sample or snap to (the benchmark's
+    unseeded variant, like for like with OMPL); the default uses them."""
     ends = search_ends(cmodel, origin_xy, dest_xy, NAME)
     if not isinstance(ends, tuple):
         return ends
     o, d, head, tail = ends
     minx, miny, maxx, maxy = cmodel.boundary.bounds
     step = step_m if step_m is not None else max(math.hypot(maxx - minx, maxy - miny) / 12.0, 1.0)
-    corners = graph_for(cmodel).nodes
+    corners = graph_for(cmodel).nodes if use_corners else NO_CORNERS
     oa, da = np.asarray(o, dtype=np.float64), np.asarray(d, dtype=np.float64)
     best: list[XY] | None = None
     best_len = math.inf

@@ -18,6 +18,10 @@ from harpia.services.paths.collision import CollisionModel
 from harpia.services.paths.raycast import BoolArray, FloatArray
 from harpia.services.paths.route import XY, polyline_length
 
+# What the search planners get for corners when asked to run without the visibility graph's
+# (`use_corners=False`): every corner move (sampling, seeding, snapping) then finds nothing to do.
+NO_CORNERS: FloatArray = np.empty((0, 2), dtype=np.float64)
+
 
 def cross2(u: FloatArray, v: FloatArray) -> FloatArray:
     return np.asarray(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])

@@ -19,11 +19,14 @@ import json
 import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from harpia.bench.report import header
 from harpia.schemas.geo import resolve_map
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths import planners, visgraph
 from harpia.services.paths.collision import collision_model
 from harpia.services.paths.route import Route
@@ -121,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(HERE / "selector.json"))
     ap.add_argument("--report", default=str(REPO / "docs" / "bench" / "selector.md"))
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out", "--report"])  # before the minutes of training
     from sklearn.neighbors import KNeighborsClassifier
     from sklearn.preprocessing import StandardScaler
 
@@ -150,10 +154,18 @@ def main(argv: list[str] | None = None) -> int:
         "labels": ytr,
         "trained_by": "python -m harpia.services.paths.train " + " ".join(argv or sys.argv[1:]),
     }
+    # Labels come from measured CPU times, so a retrain need not give the shipped model: the report
+    # says whether this run's model is the one in selector.json (read before --out may replace it).
+    shipped_path = HERE / "selector.json"
+    shipped = json.loads(shipped_path.read_text()) if shipped_path.exists() else None
+    same = shipped is not None and shipped["points"] == doc["points"] and shipped["labels"] == doc["labels"]
+    shipped_note = (
+        "identical to" if same else ("different from" if shipped is not None else "not comparable to (absent)")
+    ) + f" the shipped {shipped_path.relative_to(REPO)} (its training points and labels)"
     model = model_from_dict(doc)
     ours = [model.predict(x) for x in xte]
     agree = float(np.mean([a == b for a, b in zip(ours, pred, strict=True)])) if len(pred) else 1.0
-    Path(args.out).write_text(dump_model(doc))
+    atomic_write_text("--out", args.out, dump_model(doc))
     # Query time of the shipped rule, features included.
     cm = collision_model(resolve_map("campus"))
     fmap = cm.fmap
@@ -163,7 +175,19 @@ def main(argv: list[str] | None = None) -> int:
         model.predict(features(cm, o, d, 80.0))
     q_ms = (time.perf_counter() - t0) / 200 * 1e3
     write_report(
-        Path(args.report), rows, data, test, yte, list(pred), classes, agree, q_ms, time.perf_counter() - t_start, args
+        Path(args.report),
+        rows,
+        data,
+        test,
+        yte,
+        list(pred),
+        classes,
+        agree,
+        q_ms,
+        time.perf_counter() - t_start,
+        args,
+        shipped_note=shipped_note,
+        argv=list(sys.argv[1:] if argv is None else argv),
     )
     print(f"[train] wrote {args.out} and {args.report}", file=sys.stderr)
     return 0
@@ -193,16 +217,16 @@ def write_report(
     q_ms: float,
     total_s: float,
     args: Any,
+    shipped_note: str = "",
+    argv: Sequence[str] = (),
 ) -> None:
     from sklearn.metrics import confusion_matrix
 
-    lines = ["# Planner selector (KNN, K = 3): training report", ""]
-    lines += [
-        f"Reproduce: `python -m harpia.services.paths.train --random-pairs {args.random_pairs} --seed {args.seed} "
-        f"--repeats {args.repeats}`"
-        f" ({total_s:.0f} s on this machine, shared with other jobs).",
-        "",
-    ]
+    cmd = ["python", "-m", "harpia.services.paths.train", *argv]
+    lines = [header("Planner selector (KNN, K = 3): training report", cmd), f"The run took {total_s:.0f} s."]
+    if shipped_note:
+        lines.append(f"The model trained in this run is {shipped_note}.")
+    lines += [""]
     lines += [
         f"- {len(rows)} origin/destination pairs on the shipped maps ({', '.join(MAPS)}: every base/region pair plus "
         f"{args.random_pairs} random free pairs each) x {len(BATTERY)} battery levels = {len(data)} samples.",
@@ -213,7 +237,8 @@ def write_report(
     ]
     counts = {c: sum(1 for d in data if d["label"] == c) for c in PLANNERS}
     lines += ["Labels in the whole data set: " + ", ".join(f"{c} {n}" for c, n in counts.items()), ""]
-    lines += ["| class | held-out samples | accuracy (recall) | paper |", "|---|---|---|---|"]
+    # The paper's column is quoted from it (its own data), not measured here.
+    lines += ["| class | held-out samples | accuracy (recall) | paper (quoted) |", "|---|---|---|---|"]
     for c in PLANNERS:
         n = sum(1 for y in yte if y == c)
         acc = sum(1 for y, p in zip(yte, pred, strict=True) if y == c and p == c) / n if n else float("nan")
@@ -262,9 +287,10 @@ def write_report(
         "",
         "Note: t is measured CPU time, so labels near a tie can change from one machine (or load) to another; "
         "the shipped model is the data in selector.json, not a re-run.",
+        "",
+        "`paper (quoted)`: the accuracies the paper reports on its own data, not measured in this run.",
     ]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
+    atomic_write_text("--report", str(path), "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -19,13 +19,16 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from harpia.bench.report import header
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.goals import Goal, MissionSpec
 from harpia.schemas.planning import Plan, PlanningProblem
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths.table import distance_table
 from harpia.services.planning.feasibility import need_pct, reachable_bases
 from harpia.services.planning.portfolio import solve
@@ -100,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-external", action="store_true", help="fast engine only")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
+    parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     cells: list[Cell] = []
     feas: dict[tuple[str, float], int] = {}
     for m in MAPS:
@@ -122,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                         file=sys.stderr,
                         flush=True,
                     )
-    write(args, cells, feas)
+    write(args, cells, feas, sys.argv[1:] if argv is None else argv)
     return 0
 
 
@@ -156,16 +160,17 @@ def summary(cells: list[Cell]) -> list[str]:
     return out
 
 
-def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, float], int]) -> None:
-    cmd = "python -m harpia.services.planning.bench" + (" --no-external" if args.no_external else "")
+def write(
+    args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, float], int], argv: Sequence[str] = ()
+) -> None:
     lines = [
-        "# Task planning benchmark",
-        "",
-        f"Reproduce: `{cmd}` (tamer cap {args.tamer_cap:g} s, kairos anytime {args.kairos_cap:g} s, "
-        f"fast = median of {args.repeats} runs). Machine: 2 shared cores; every engine ran in the same run.",
+        header("Task planning benchmark", ["python", "-m", "harpia.services.planning.bench", *argv]),
+        f"Tamer cap {args.tamer_cap:g} s, kairos anytime {args.kairos_cap:g} s, "
+        f"fast = median of {args.repeats} runs; every engine ran in the same run. "
+        "Analysis (hand-written, not regenerated): [planning-analysis.md](planning-analysis.md).",
         "",
         "Plan time is wall time of `portfolio.solve` (problem reduction, search, exact re-timing, UP model build and "
-        "validation; TAMER/Kairos include their subprocess start, ~1 s). Every plan listed was accepted by "
+        "validation; TAMER/Kairos include their subprocess start). Every plan listed was accepted by "
         "unified-planning's TimeTriggeredPlanValidator.",
         "",
         "Goals: chosen reproducibly among those feasible at each health (see the module docstring); "
@@ -206,8 +211,7 @@ def write(args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, flo
                 f"| {n} | {statistics.median(ts):.3f} | {max(ts):.3f} | {statistics.median(cs):.3f} | {len(fc)} |"
             )
     lines += ["", "## Summary", "", *summary(cells)]
-    with open(args.out, "w", encoding="utf-8") as f:
-        f.write("\n".join(lines) + "\n")
+    atomic_write_text("--out", args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
 
 

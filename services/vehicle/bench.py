@@ -11,7 +11,6 @@ import os
 os.environ["MAVLINK20"] = "1"
 
 import argparse
-import platform
 import socket
 import statistics
 import sys
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from harpia.bench.report import header
 from harpia.schemas import topics as reg
 from harpia.schemas.base import GeoPoint
 from harpia.schemas.drone import DEFAULT_PROFILE
@@ -26,6 +26,7 @@ from harpia.schemas.geo import FarmMap, resolve_map
 from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.vehicle import Arm, CommandDone, FlyRoute, Takeoff
 from harpia.services.mesh.bus import decode_envelope
+from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mesh.testing import router, service_process, wait_until
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.vehicle.core import make_core
@@ -234,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs/bench/vehicle.md")
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args(argv)
+    parse_check(ap, a, files=["--out"])  # before the minutes of benchmark
     fmap = resolve_map("farm")
     tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"harpia-vehicle-bench-{os.getpid()}"
     tmp.mkdir(parents=True, exist_ok=True)
@@ -245,18 +247,16 @@ def main(argv: list[str] | None = None) -> int:
     signed = bench_mavlink(fmap, tmp, KEY, a.repeat)
     bridge = bench_bridge(tmp)
     took = time.perf_counter() - t_start
-    cmd = f"python -m harpia.services.vehicle.bench --repeat {a.repeat}"
+    cmd = ["python", "-m", "harpia.services.vehicle.bench", *(sys.argv[1:] if argv is None else argv)]
     lines = [
-        "# Vehicle benchmark",
-        "",
-        f"Reproduce: `{cmd}`  ",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, {os.cpu_count()} shared cores; "
-        f"run took {took:.0f} s. All figures from the same run, side by side.",
+        header("Vehicle benchmark", cmd),
+        f"The run took {took:.0f} s, all sections side by side. "
+        "Analysis (hand-written, not regenerated): [vehicle-analysis.md](vehicle-analysis.md).",
         "",
         "## Simulated seconds per wall second",
         "",
-        "A ~40-minute flight (arm, take-off to 30 m, 5 legs of 2 km at 3.5 m/s from base_1 on the farm "
-        "map, until the battery failsafe at 3 %): 10 ticks per simulated second, telemetry at 1 Hz.",
+        f"A {still['sim_s'] / 60:.0f}-minute flight (arm, take-off to 30 m, 5 legs of 2 km at 3.5 m/s from base_1 "
+        "on the farm map, until the battery failsafe at 3 %): 10 ticks per simulated second, telemetry at 1 Hz.",
         "",
         "| run | simulated s | wall s | sim s / wall s | messages |",
         "|---|---:|---:|---:|---:|",
@@ -281,21 +281,17 @@ def main(argv: list[str] | None = None) -> int:
         f"| GLOBAL_POSITION_INT sustained at --stream-hz 50 (Hz, wall) | {plain['pos_hz']:.1f} | "
         f"{signed['pos_hz']:.1f} |",
         "",
-        f"Signed / unsigned upload time: {signed['upload_ms'] / plain['upload_ms']:.2f}x. On this shared 2-core "
-        "machine upload times vary up to 4x between runs (three runs: unsigned 13-59 ms, signed 26-51 ms), so "
-        "the ratio is noise: signing costs one SHA-256 per packet. An upload is 100 request/item round trips "
-        "through the simulator's loop, which waits on the socket (select) between ticks.",
+        f"Signed / unsigned upload time: {signed['upload_ms'] / plain['upload_ms']:.2f}x. An upload is 100 "
+        "request/item round trips through the simulator's loop, which waits on the socket (select) between ticks.",
         "",
         "## Bridge (`harpia sim` --speedup 50, signed, -> bridge -> mesh)",
         "",
         f"Harpia Telemetry out of the bridge: {bridge['tel_hz_wall']:.0f} messages per wall second while the "
-        f"vehicle's clock advanced {bridge['vehicle_s_per_wall_s']:.1f} s per wall second. Asked for 10 Hz on the "
-        "vehicle's clock, the bridge is bounded by its input: 50 GLOBAL_POSITION_INT per wall second, 1 s of "
-        "vehicle time apart at speedup 50, and it publishes one Telemetry per new position sample at most.",
+        f"vehicle's clock advanced {bridge['vehicle_s_per_wall_s']:.1f} s per wall second (bridge "
+        "`--telemetry-hz 10`, simulator `--stream-hz 50 --speedup 50`).",
         "",
     ]
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text("\n".join(lines))
+    atomic_write_text("--out", a.out, "\n".join(lines))
     print("\n".join(lines))
     return 0
 

@@ -44,5 +44,5 @@ def main(argv: list[str], prog: str) -> int:
         # A benchmark module runs without `guarded`: e.g. its report cannot be written (full
         # disk) after the run. One line and the error's exit status, not a traceback.
         print(f"{prog} {argv[0]}: error: {e}", file=sys.stderr)
-        return e.exit_code
+        return int(e.exit_code)
     return 0

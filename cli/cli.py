@@ -7,6 +7,7 @@ check` does not pay for pgmpy or unified-planning. A subcommand module has `main
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -21,6 +22,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("harpia.replay.cli", "replay a recording; --check compares outputs"),
     "bench": ("harpia.bench", "benchmarks with reports"),
 }
+
+
+# Commands that are done when their main returns (output printed, files closed, no session):
+# run as the program, they end without the interpreter's teardown, which with unified-planning,
+# numpy and shapely loaded takes 0.2-0.5 s here, a large share of a one-plan command's wall time.
+FAST_EXIT = frozenset({"plan", "path"})
 
 
 def usage() -> str:
@@ -48,6 +55,14 @@ def main(argv: list[str] | None = None) -> int:
     rc: int = (
         module.main(args[1:], f"harpia {args[0]}") if args[0] not in ("demo", "run") else module.main(args, "harpia")
     )
+    if argv is None and args[0] in FAST_EXIT:
+        # The process entry only (argv from sys.argv): an in-process caller gets rc back.
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except OSError:
+            return rc  # a failed write (closed pipe, full disk): let the normal exit report it
+        os._exit(rc)
     return rc
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
+import harpia.services.planning.uplib  # noqa: F401  (first: UP without ConfigSpace, see uplib)
 import unified_planning.model as upm
 from harpia.services.planning.problem import Instance, Task
 from unified_planning.shortcuts import (

@@ -20,8 +20,20 @@ def _extra(ap: ArgParser) -> None:
     ap.add_argument("--engine", choices=["", *ENGINES], default="", help="force one engine (default: the problem's)")
 
 
+def warm_up() -> None:
+    """One small plan, fast engine and validator, before the service shows as live: the first
+    use of UP's expression manager, the shared domain (model.py) and the validator's code then
+    happens here and not inside the first mission's plan. Every cache this fills is a pure memo
+    (same plans whether warmed or not); the core's state is not touched."""
+    from harpia.services.planning.portfolio import solve
+    from harpia.services.planning.synthetic import generated_problem
+
+    solve(generated_problem(0, 2), "fast")
+
+
 def _build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     step, state = make_core(time_cap_s=float(ctx.args.time_cap), engine=str(ctx.args.engine))
+    warm_up()
     return step, state
 
 

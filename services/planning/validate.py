@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Literal, cast
 
+import harpia.services.planning.uplib  # noqa: F401  (first: UP without ConfigSpace, see uplib)
 from harpia.schemas.planning import PlanAction
 from harpia.services.planning.model import Model, q
 from harpia.services.planning.problem import Instance

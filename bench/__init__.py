@@ -10,15 +10,15 @@ import runpy
 import sys
 
 BENCHES: dict[str, tuple[str, str]] = {
-    "table3": ("harpia.services.mission.table3", "the paper's Table 3 scenarios, end to end over the mesh"),
-    "paths": ("harpia.services.paths.bench", "path planners vs the visibility-graph optimum and OMPL"),
-    "planning": ("harpia.services.planning.bench", "task planning engines: plan time and makespan"),
-    "fault": ("harpia.services.fault.bench", "fault detection: decision time and decision quality"),
-    "vehicle": ("harpia.services.vehicle.bench", "simulator speed, MAVLink upload, telemetry rate"),
-    "mesh": ("harpia.deploy.bench", "bus round trip vs raw Zenoh, start-up time"),
-    "recorder": ("harpia.replay.bench", "MCAP recorder throughput"),
-    "fleet": ("harpia.services.mission.fleet", "several drones on one mesh: the load test"),
-    "selector": ("harpia.services.mission.selector_effect", "path-planner selector at mission level"),
+    "table3": ("harpia.bench.table3", "the paper's Table 3 scenarios, end to end over the mesh"),
+    "paths": ("harpia.bench.paths", "path planners vs the visibility-graph optimum and OMPL"),
+    "planning": ("harpia.bench.planning", "task planning engines: plan time and makespan"),
+    "fault": ("harpia.bench.fault", "fault detection: decision time and decision quality"),
+    "vehicle": ("harpia.bench.vehicle", "simulator speed, MAVLink upload, telemetry rate"),
+    "mesh": ("harpia.bench.mesh", "bus round trip vs raw Zenoh, start-up time"),
+    "recorder": ("harpia.bench.recorder", "MCAP recorder throughput"),
+    "fleet": ("harpia.bench.fleet", "several drones on one mesh: the load test"),
+    "selector": ("harpia.bench.selector_missions", "path-planner selector at mission level"),
     "startup": ("harpia.bench.startup", "fresh-process start-up: --help, plan, path, planning service"),
 }
 

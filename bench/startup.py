@@ -106,7 +106,7 @@ def _wall(cmd: Sequence[str], env: Mapping[str, str] | None) -> tuple[float, flo
 
 def _problem(mission_path: Path) -> PlanningProblem:
     """The PlanningProblem `harpia plan` builds for the mission (obstacle-aware route lengths)."""
-    from harpia.services.planning.cli import build_problem
+    from harpia.commands.plan import build_problem
 
     ns = argparse.Namespace(map="farm", mission=str(mission_path), uav="uav1", health=1.0, drone=None, time_cap=30.0)
     return build_problem(ns)
@@ -118,8 +118,8 @@ def _service_runs(
     """(spawn to ready, ready to plan received, the service's own plan time) per fresh process."""
     from harpia.schemas.planning import Plan
     from harpia.schemas.topics import decode, topic
-    from harpia.services.mesh.testing import router, stop_process
     from harpia.services.mesh.zenoh_bus import ZenohBus
+    from harpia.testing import router, stop_process
 
     ready_s: list[float] = []
     first_s: list[float] = []

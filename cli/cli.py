@@ -11,15 +11,15 @@ import os
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("harpia.services.mission.cli", "fly the built-in demo mission on the shipped farm map"),
-    "run": ("harpia.services.mission.cli", "fly one mission in simulation over the whole mesh"),
+    "demo": ("harpia.commands.run", "fly the built-in demo mission on the shipped farm map"),
+    "run": ("harpia.commands.run", "fly one mission in simulation over the whole mesh"),
     "up": ("harpia.deploy.launcher", "start the mesh (all services) and keep it up"),
-    "goals": ("harpia.services.goals.cli", "add or remove goals of a running mission"),
-    "path": ("harpia.services.paths.cli", "plan one route, or a region's coverage pattern"),
-    "plan": ("harpia.services.planning.cli", "the task plan only (no flight)"),
-    "sim": ("harpia.services.vehicle.cli", "the simulated drone alone, as a MAVLink 2 vehicle"),
-    "map": ("harpia.mapcheck", "validate a map and print what it holds (map check FILE)"),
-    "replay": ("harpia.replay.cli", "replay a recording; --check compares outputs"),
+    "goals": ("harpia.commands.goals", "add or remove goals of a running mission"),
+    "path": ("harpia.commands.path", "plan one route, or a region's coverage pattern"),
+    "plan": ("harpia.commands.plan", "the task plan only (no flight)"),
+    "sim": ("harpia.commands.sim", "the simulated drone alone, as a MAVLink 2 vehicle"),
+    "map": ("harpia.commands.map", "validate a map and print what it holds (map check FILE)"),
+    "replay": ("harpia.commands.replay", "replay a recording; --check compares outputs"),
     "bench": ("harpia.bench", "benchmarks with reports"),
 }
 

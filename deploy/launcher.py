@@ -31,7 +31,7 @@ from harpia.deploy.config import LauncherConfig, ServiceSpec, load_config
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import topic
-from harpia.services.mesh.cli import ArgParser, guarded
+from harpia.services.mesh.argparsing import ArgParser, guarded
 from harpia.services.mesh.outpaths import check_outputs, make_out_dir, writing_below
 from harpia.services.mesh.zenoh_bus import ZenohBus
 

@@ -29,8 +29,8 @@ from harpia.schemas import topics as reg
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import Bus, Envelope
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
 from harpia.services.mesh.shell import common_parser, open_bus
 
 FLUSH_PERIOD_S = 0.2  # wall clock: bounds what a kill -9 can lose, not part of any payload

@@ -8,6 +8,8 @@ tree=$(mktemp -d)
 trap 'rm -rf "$tree"' EXIT
 mkdir -p "$tree/harpia"
 for f in "$root"/cli/*.py; do ln -s "$f" "$tree/harpia/$(basename "$f")"; done
-for d in schemas services replay deploy maps pddl; do ln -s "$root/$d" "$tree/harpia/$d"; done
+ln -s "$root/cli/commands" "$tree/harpia/commands"
+for d in schemas services replay deploy maps pddl bench; do ln -s "$root/$d" "$tree/harpia/$d"; done
+ln -s "$root/tests/support" "$tree/harpia/testing"
 cd "$tree"
 exec "${MYPY:-mypy}" --strict --ignore-missing-imports --no-incremental --explicit-package-bases -p harpia "$@"

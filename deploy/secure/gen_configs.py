@@ -22,7 +22,7 @@ from pathlib import Path
 
 from harpia.deploy.secure.acl import IDENTITIES, Commented, access_control, plain
 from harpia.schemas.errors import InputError
-from harpia.services.mesh.cli import ArgParser, guarded
+from harpia.services.mesh.argparsing import ArgParser, guarded
 from harpia.services.mesh.outpaths import atomic_write_text, check_out_dir, check_outputs, make_out_dir
 
 HERE = Path(__file__).parent

@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 from harpia.schemas.drone import DroneProfile, load_profile
 from harpia.schemas.errors import HarpiaError
 from harpia.schemas.geo import FarmMap, resolve_map
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import Service, StepFn
 from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT, ZenohBus
 

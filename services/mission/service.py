@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.shell import ServiceContext, serve
 from harpia.services.mission.core import make_core
 

@@ -25,10 +25,10 @@ from harpia.schemas.paths import (
     RouteReply,
     RouteRequest,
 )
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
 from harpia.services.paths import planners
-from harpia.services.paths.collision import CollisionModel, collision_model
 from harpia.services.paths.coverage import coverage
-from harpia.services.paths.route import XY, NoRoute, Route, RouteResult
 from harpia.services.paths.table import distance_table, distance_table_with
 
 REQUEST_TOPIC = "paths/request"
@@ -148,7 +148,7 @@ def make_core(
 ) -> tuple[Callable[[PathsState, str, Any, float], tuple[PathsState, Out]], PathsState]:
     """The step function and its initial state; the collision model and graph are built here."""
     cm = collision_model(fmap, margin_m)
-    from harpia.services.paths.visgraph import graph_for
+    from harpia.schemas.routing.visgraph import graph_for
 
     graph_for(cm)  # build the graph before the first request, not during it
     return step, PathsState(fmap=fmap, profile=profile, cmodel=cm, seed=seed)

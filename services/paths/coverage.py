@@ -19,9 +19,9 @@ import shapely
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
-from harpia.services.paths import visgraph
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.route import XY, NoRoute, Route, RouteResult, dedupe
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult, dedupe
 from shapely import affinity
 from shapely.geometry import LineString, MultiLineString
 from shapely.geometry.base import BaseGeometry

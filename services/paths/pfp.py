@@ -24,11 +24,11 @@ import math
 import numpy as np
 import numpy.typing as npt
 import shapely
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import FloatArray
-from harpia.services.paths.route import XY, NoRoute, RouteResult
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.raycast import FloatArray
+from harpia.schemas.routing.route import XY, NoRoute, RouteResult
+from harpia.schemas.routing.visgraph import finish, graph_for, search_ends
 from harpia.services.paths.smooth import NO_CORNERS, refine
-from harpia.services.paths.visgraph import finish, graph_for, search_ends
 from scipy.special import ndtr
 
 NAME = "pfp"

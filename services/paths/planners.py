@@ -12,12 +12,12 @@ from typing import Any
 
 import numpy as np
 from harpia.schemas.errors import InputError
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.route import XY, RouteResult
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.route import XY, RouteResult
 
 PlanFn = Callable[..., RouteResult]
 MODULES = {
-    "visgraph": "harpia.services.paths.visgraph",
+    "visgraph": "harpia.schemas.routing.visgraph",
     "rrt": "harpia.services.paths.rrt",
     "hga": "harpia.services.paths.hga",
     "pfp": "harpia.services.paths.pfp",

@@ -14,11 +14,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import FloatArray
-from harpia.services.paths.route import XY, NoRoute, RouteResult, polyline_length
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.raycast import FloatArray
+from harpia.schemas.routing.route import XY, NoRoute, RouteResult, polyline_length
+from harpia.schemas.routing.visgraph import finish, graph_for, search_ends
 from harpia.services.paths.smooth import NO_CORNERS, refine
-from harpia.services.paths.visgraph import finish, graph_for, search_ends
 
 NAME = "rrt"
 

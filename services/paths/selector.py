@@ -3,7 +3,7 @@
 Features: zones crossed by the straight line, straight distance (m), battery (%), each scaled
 with the training set's mean and standard deviation (unscaled, metres would swamp the rest).
 The model is data: `selector.json` beside this module holds the scaler, the training points and
-their labels (written by `python -m harpia.services.paths.train`; no pickle). A query computes
+their labels (written by `python -m harpia.bench.selector_train`; no pickle). A query computes
 the features and a brute-force vote in numpy (the same rule as scikit-learn's
 KNeighborsClassifier with uniform weights: ties go to the first class in sorted order).
 """
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import FloatArray
-from harpia.services.paths.route import XY
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.raycast import FloatArray
+from harpia.schemas.routing.route import XY
 
 MODEL_FILE = "selector.json"
 FALLBACK = "visgraph"

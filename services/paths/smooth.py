@@ -14,9 +14,9 @@ planner's choice. `refine` alternates them until the length stops improving.
 from __future__ import annotations
 
 import numpy as np
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import BoolArray, FloatArray
-from harpia.services.paths.route import XY, polyline_length
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.raycast import BoolArray, FloatArray
+from harpia.schemas.routing.route import XY, polyline_length
 
 # What the search planners get for corners when asked to run without the visibility graph's
 # (`use_corners=False`): every corner move (sampling, seeding, snapping) then finds nothing to do.

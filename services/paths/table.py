@@ -16,10 +16,10 @@ from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.planning import Distance, RegionCost
-from harpia.services.paths import visgraph
-from harpia.services.paths.collision import CollisionModel, collision_model, map_key
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import CollisionModel, collision_model, map_key
+from harpia.schemas.routing.route import XY, Route
 from harpia.services.paths.coverage import coverage
-from harpia.services.paths.route import XY, Route
 
 _TABLES: dict[tuple[str, str, float], tuple[list[Distance], list[RegionCost]]] = {}
 

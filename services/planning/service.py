@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
 from harpia.services.mesh.shell import ServiceContext, serve
 from harpia.services.planning.core import make_core
@@ -25,10 +25,14 @@ def warm_up() -> None:
     use of UP's expression manager, the shared domain (model.py) and the validator's code then
     happens here and not inside the first mission's plan. Every cache this fills is a pure memo
     (same plans whether warmed or not); the core's state is not touched."""
+    from harpia.schemas.planning import Plan
     from harpia.services.planning.portfolio import solve
-    from harpia.services.planning.synthetic import generated_problem
+    from harpia.services.planning.warmup import warmup_problem
 
-    solve(generated_problem(0, 2), "fast")
+    # The fixed problem has a validated plan; anything else is a bug to see at start-up.
+    got = solve(warmup_problem(), "fast")
+    if not isinstance(got, Plan):
+        raise RuntimeError(f"planning warm-up found no plan: {got}")
 
 
 def _build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:

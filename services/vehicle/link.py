@@ -28,9 +28,9 @@ class BaseRoute:
 
 def nearest_base_route(fmap: FarmMap, fence: Geofence, xy: tuple[float, float]) -> BaseRoute | str:
     """The shortest collision-free route to any base, or why there is none."""
-    from harpia.services.paths.collision import collision_model
-    from harpia.services.paths.route import Route
-    from harpia.services.paths.visgraph import plan
+    from harpia.schemas.routing.collision import collision_model
+    from harpia.schemas.routing.route import Route
+    from harpia.schemas.routing.visgraph import plan
 
     why = "no base in the map"
     for margin in MARGINS_M:

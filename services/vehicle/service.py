@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from harpia.schemas.errors import InputError
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
 from harpia.services.mesh.shell import ServiceContext, serve
 from harpia.services.vehicle.core import COMMAND, make_core

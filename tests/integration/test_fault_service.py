@@ -10,8 +10,8 @@ from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, service_process
 
 pytestmark = pytest.mark.integration
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from harpia.bench.fleet import check_recording, fleet_missions, run_fleet, summarize
 from harpia.replay.reader import read_recording
 from harpia.replay.writer import RecordingWriter
-from harpia.services.mission.fleet import check_recording, fleet_missions, run_fleet, summarize
 
 pytestmark = pytest.mark.integration
 

@@ -17,8 +17,8 @@ from harpia.schemas.goals import GoalAck, GoalAdd, MissionStart
 from harpia.schemas.missionfile import load_mission
 from harpia.schemas.topics import topic
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.testing import WAIT_S, harpia_cli, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, harpia_cli, router, service_process
 
 pytestmark = pytest.mark.integration
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "campus_2goals.json"

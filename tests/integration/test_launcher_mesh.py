@@ -18,8 +18,8 @@ from harpia.schemas.errors import MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import WAIT_S, endpoint, eventually, free_port, pid_alive
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, endpoint, eventually, free_port, pid_alive
 
 pytestmark = pytest.mark.integration
 
@@ -28,7 +28,7 @@ def echo_config(names: list[str], extra: str = "", port: int | None = None) -> L
     ep = endpoint(port if port is not None else free_port())
     text = f'[mesh]\nendpoint = "{ep}"\n[launcher]\nbackoff_initial_s = 0.05\nbackoff_max_s = 0.2\n{extra}\n'
     for n in names:
-        text += f'[[services]]\nname = "{n}"\nmodule = "harpia.services.mesh.echo"\nargs = ["--name", "{n}"]\n'
+        text += f'[[services]]\nname = "{n}"\nmodule = "harpia.testing.echo"\nargs = ["--name", "{n}"]\n'
     return parse_config(text, "test config")
 
 
@@ -136,7 +136,7 @@ def test_a_service_that_keeps_dying_is_given_up_and_start_names_it(
 def test_a_service_that_never_goes_live_is_named_at_the_deadline(tmp_path: Path) -> None:
     dead_end = endpoint(free_port())  # the service connects there, and never reaches the mesh
     text = (
-        '[[services]]\nname = "lost"\nmodule = "harpia.services.mesh.echo"\n'
+        '[[services]]\nname = "lost"\nmodule = "harpia.testing.echo"\n'
         f'args = ["--name", "lost", "--endpoint", "{dead_end}"]\n'
     )
     cfg = echo_config(["echo1"])

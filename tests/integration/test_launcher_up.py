@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from harpia.services.mesh.testing import WAIT_S, children_of, endpoint, eventually, free_port, pid_alive
+from harpia.testing import WAIT_S, children_of, endpoint, eventually, free_port, pid_alive
 
 pytestmark = pytest.mark.integration
 
@@ -21,7 +21,7 @@ def write_config(tmp: Path, n: int) -> Path:
     # a loaded machine cannot make "mesh up" miss it.
     text = f'[mesh]\nendpoint = "{endpoint(free_port())}"\n[launcher]\nstart_timeout_s = {WAIT_S}\n'
     for i in range(n):
-        text += f'[[services]]\nname = "e{i}"\nmodule = "harpia.services.mesh.echo"\nargs = ["--name", "e{i}"]\n'
+        text += f'[[services]]\nname = "e{i}"\nmodule = "harpia.testing.echo"\nargs = ["--name", "e{i}"]\n'
     p = tmp / "mesh.toml"
     p.write_text(text)
     return p

@@ -21,8 +21,8 @@ from harpia.schemas.geo import resolve_map
 from harpia.schemas.telemetry import Telemetry, VehicleEvent
 from harpia.schemas.vehicle import CommandAck, CommandDone, Hold
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, service_process
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 

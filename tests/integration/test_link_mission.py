@@ -9,7 +9,7 @@ import pytest
 from harpia.replay.reader import read_recording
 from harpia.schemas.telemetry import Telemetry, VehicleEvent
 from harpia.schemas.vehicle import CommandDone
-from harpia.services.mesh.testing import harpia_cli
+from harpia.testing import harpia_cli
 
 pytestmark = pytest.mark.integration
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"

@@ -14,14 +14,14 @@ from harpia.schemas.errors import MeshError
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import WAIT_S, endpoint, eventually, free_port, router, service_process, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, endpoint, eventually, free_port, router, service_process, wait_routed
 
 pytestmark = pytest.mark.integration
 
 
 def echo_args(ep: str, name: str) -> list[str]:
-    return ["-m", "harpia.services.mesh.echo", "--name", name, "--endpoint", ep, "--max-seconds", "30"]
+    return ["-m", "harpia.testing.echo", "--name", name, "--endpoint", ep, "--max-seconds", "30"]
 
 
 def collect(bus: ZenohBus, until: float) -> list[Any]:

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 import pytest
-from harpia.services.mesh.testing import harpia_cli
+from harpia.testing import harpia_cli
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,7 +32,7 @@ def mavlink_sims() -> list[int]:
             cmd = Path(f"/proc/{d}/cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"harpia.services.vehicle.cli" in cmd and b"--speedup" in cmd and SPEEDUP.encode() in cmd:
+        if b"harpia.commands.sim" in cmd and b"--speedup" in cmd and SPEEDUP.encode() in cmd:
             pids.append(int(d))
     return pids
 

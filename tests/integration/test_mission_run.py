@@ -15,7 +15,7 @@ import jsonschema
 import msgspec
 import pytest
 from harpia.replay.reader import read_recording
-from harpia.services.mesh.testing import harpia_cli
+from harpia.testing import harpia_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"

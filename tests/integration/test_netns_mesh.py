@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 from harpia.deploy.secure.gen_configs import generate
 from harpia.schemas.errors import MeshError
-from harpia.services.mesh.testing import WAIT_S, stop_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, stop_process
 
 pytestmark = pytest.mark.integration
 
@@ -125,7 +125,7 @@ def test_messages_cross_between_two_network_namespaces(hosts: tuple[str, str], t
     procs: list[subprocess.Popen[bytes]] = []
     try:
         procs.append(_in_ns(ns_r, router_args, tmp_path / "router.log"))
-        service = ["-m", "harpia.services.mesh.echo", "--name", name, "--endpoint", ep, "--max-seconds", "30"]
+        service = ["-m", "harpia.testing.echo", "--name", name, "--endpoint", ep, "--max-seconds", "30"]
         procs.append(_in_ns(ns_c, service + service_conf, tmp_path / "service.log"))
         probe = subprocess.run(
             ["ip", "netns", "exec", ns_c, sys.executable, "-c", PROBE, ep, probe_conf, name],

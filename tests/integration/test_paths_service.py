@@ -10,8 +10,8 @@ from harpia.schemas.base import GeoPoint
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.paths import CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, service_process
 
 pytestmark = pytest.mark.integration
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import os
 
 import pytest
+from harpia.bench.synthetic import generated_problem
 from harpia.schemas.planning import Plan, PlanFailure
-from harpia.services.mesh.testing import children_of
 from harpia.services.planning import tamer
 from harpia.services.planning.portfolio import solve
-from harpia.services.planning.synthetic import generated_problem
+from harpia.testing import children_of
 
 pytestmark = pytest.mark.integration
 

@@ -7,11 +7,11 @@ from collections.abc import Iterator
 
 import msgspec
 import pytest
+from harpia.bench.synthetic import generated_problem
 from harpia.schemas.planning import Plan, PlanFailure
 from harpia.schemas.topics import decode, topic
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
-from harpia.services.planning.synthetic import generated_problem
+from harpia.testing import WAIT_S, router, service_process
 
 pytestmark = pytest.mark.integration
 

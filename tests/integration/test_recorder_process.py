@@ -20,8 +20,8 @@ from harpia.schemas.base import GeoPoint
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.paths import RouteReply
 from harpia.schemas.telemetry import Telemetry
-from harpia.services.mesh.testing import WAIT_S, router, stop_process, wait_until
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, stop_process, wait_until
 from mcap.reader import make_reader
 
 pytestmark = pytest.mark.integration

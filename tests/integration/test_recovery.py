@@ -12,15 +12,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from harpia.commands.run import add_run_args, execute
 from harpia.replay.reader import read_recording
 from harpia.schemas import topics as reg
 from harpia.schemas.mission import MissionSummary
 from harpia.schemas.telemetry import Telemetry
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.cli import ArgParser
-from harpia.services.mesh.testing import WAIT_S
 from harpia.services.mesh.zenoh_bus import ZenohBus
-from harpia.services.mission.cli import add_run_args, execute
+from harpia.testing import WAIT_S
 
 pytestmark = pytest.mark.integration
 

@@ -27,8 +27,8 @@ from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import Envelope, decode_envelope
-from harpia.services.mesh.testing import WAIT_S, free_port, service_process, stop_process, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
+from harpia.testing import WAIT_S, free_port, service_process, stop_process, wait_routed
 
 pytestmark = pytest.mark.integration
 
@@ -176,7 +176,7 @@ def test_the_mission_managers_command_reaches_a_real_vehicle_service_and_its_ack
 ) -> None:
     # The echo service stands in for the vehicle: subscribes vehicle/command, answers on
     # vehicle/reply, token uav1/vehicle: exactly the vehicle identity's rights.
-    args = ["-m", "harpia.services.mesh.echo", "--name", "vehicle", "--max-seconds", "30"]
+    args = ["-m", "harpia.testing.echo", "--name", "vehicle", "--max-seconds", "30"]
     args += ["--zenoh-config", str(mesh.configs / "vehicle.json5")]
     with service_process(args, tmp_path / "vehicle.log"), mesh.bus("mission") as mission:
         mission.subscribe(reg.topic("vehicle/reply"))

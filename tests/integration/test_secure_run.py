@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from harpia.services.mesh.testing import harpia_cli
+from harpia.testing import harpia_cli
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent.parent

@@ -24,8 +24,8 @@ from harpia.schemas.vehicle import (
     RefillTank,
     Takeoff,
 )
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, service_process
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
@@ -45,7 +45,7 @@ def free_udp_port() -> int:
 def sim_args(port: int, key: bytes | None, speedup: float = 40.0, extra: tuple[str, ...] = ()) -> list[str]:
     a = [
         "-m",
-        "harpia.services.vehicle.cli",
+        "harpia.commands.sim",
         "--map",
         "farm",
         "--mavlink",

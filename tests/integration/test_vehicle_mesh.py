@@ -15,8 +15,8 @@ from harpia.schemas.mission import LogMessage
 from harpia.schemas.telemetry import Telemetry, VehicleEvent
 from harpia.schemas.vehicle import Arm, CommandAck, CommandDone, FlyRoute, GeoPoint, Land, Takeoff
 from harpia.services.mesh.bus import decode_envelope
-from harpia.services.mesh.testing import WAIT_S, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import WAIT_S, router, service_process
 
 pytestmark = pytest.mark.integration
 FARM = resolve_map("farm")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from harpia.services.fault import sim
+from harpia.bench import fault_sim as sim
 
 
 def missions(health: float, wind: float, n: int = 3) -> list[tuple[sim.World, sim.Truth, int]]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from harpia.services.fault.vehicle_loop import blind, fly
+from harpia.bench.fault_loop import blind, fly
 from harpia.services.vehicle.wind import WindConfig
 
 WIND = WindConfig(mean_mps=3.0, dir_deg=45.0, gust_mps=1.0)

@@ -19,8 +19,8 @@ from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh import bus as busmod
 from harpia.services.mesh.bus import DecodeFailure, Envelope, decode_envelope
-from harpia.services.mesh.testing import WAIT_S, endpoint, free_port, wait_routed
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
+from harpia.testing import WAIT_S, endpoint, free_port, wait_routed
 
 CMD = reg.topic("vehicle/command")
 REPLY = reg.topic("vehicle/reply")

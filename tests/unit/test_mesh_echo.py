@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck, Takeoff
-from harpia.services.mesh.echo import EchoState, step
+from harpia.testing.echo import EchoState, step
 
 
 def test_each_command_is_acknowledged_with_the_echo_name() -> None:

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 from harpia.schemas.errors import MeshError
-from harpia.services.mesh.testing import WAIT_S, endpoint, free_port
 from harpia.services.mesh.zenoh_bus import ZenohBus, make_config
+from harpia.testing import WAIT_S, endpoint, free_port
 
 
 def get(c: Any, key: str) -> Any:

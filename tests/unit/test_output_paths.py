@@ -83,14 +83,14 @@ COMMANDS: list[tuple[str, Callable[[list[str]], int], str, list[str], str]] = [
     ("bench selector --out", _harpia("bench", "selector"), "--out", [], "file"),
     (
         "fleet observe --out",
-        _direct("harpia.services.mission.fleet", ["observe"]),
+        _direct("harpia.bench.fleet", ["observe"]),
         "--out",
         ["--endpoint", "x"],
         "file",
     ),
-    ("secure bench --out", _direct("harpia.deploy.secure.bench"), "--out", [], "file"),
-    ("paths train --out", _direct("harpia.services.paths.train"), "--out", [], "file"),
-    ("paths train --report", _direct("harpia.services.paths.train"), "--report", [], "file"),
+    ("secure bench --out", _direct("harpia.bench.secure"), "--out", [], "file"),
+    ("paths train --out", _direct("harpia.bench.selector_train"), "--out", [], "file"),
+    ("paths train --report", _direct("harpia.bench.selector_train"), "--report", [], "file"),
     (
         "gen_configs --out",
         _direct("harpia.deploy.secure.gen_configs"),

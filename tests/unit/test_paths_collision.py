@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import shapely
 from harpia.schemas.geo import resolve_map
-from harpia.services.paths.collision import CollisionModel, collision_model
-from harpia.services.paths.raycast import INSIDE, ON_BOUNDARY, OUTSIDE, RayCaster
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.raycast import INSIDE, ON_BOUNDARY, OUTSIDE, RayCaster
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from harpia.commands.path import main as cli_main
 from harpia.schemas.base import GeoPoint
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.geo import resolve_map
@@ -21,7 +22,6 @@ from harpia.schemas.paths import (
     RouteRequest,
 )
 from harpia.schemas.topics import decode, encode, topic
-from harpia.services.paths.cli import main as cli_main
 from harpia.services.paths.core import make_core
 
 CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "path-output.schema.json"

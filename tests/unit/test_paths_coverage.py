@@ -10,9 +10,9 @@ import shapely
 from harpia.schemas.drone import DEFAULT_PROFILE, DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
-from harpia.services.paths.collision import CollisionModel, collision_model
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.route import NoRoute, Route
 from harpia.services.paths.coverage import coverage, line_spacing, long_side_angle
-from harpia.services.paths.route import NoRoute, Route
 from harpia.services.paths.table import distance_table, distance_table_with
 from shapely.geometry import LineString
 from test_paths_maps import make_map

@@ -90,7 +90,7 @@ XY = tuple[float, float]
 
 def free_pair(fmap: FarmMap, rng: np.random.Generator, margin: float, dist: float | None = None) -> tuple[XY, XY]:
     """Two random points in free space (optionally about `dist` apart)."""
-    from harpia.services.paths.collision import collision_model
+    from harpia.schemas.routing.collision import collision_model
 
     cm = collision_model(fmap, margin)
     for _ in range(1000):

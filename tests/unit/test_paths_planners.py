@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import shapely
 from harpia.schemas.geo import resolve_map
-from harpia.services.paths import planners, visgraph
-from harpia.services.paths.collision import CollisionModel, collision_model
-from harpia.services.paths.route import NoRoute, Route
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.route import NoRoute, Route
+from harpia.services.paths import planners
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_paths_maps import free_pair, make_map, random_map
@@ -135,7 +136,7 @@ def test_selector_model_is_data_and_answers_with_a_known_planner() -> None:
 
 
 def test_labels_follow_equations_13_to_16() -> None:
-    from harpia.services.paths.train import BATTERY, label
+    from harpia.bench.selector_train import BATTERY, label
 
     def row(pair: str, straight: float, **runs: dict[str, float] | None) -> dict[str, object]:
         return {"pair": pair, "crossed": 1, "straight": straight, **runs}

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import shapely
 from harpia.schemas.geo import resolve_map
-from harpia.services.paths import visgraph
-from harpia.services.paths.collision import CollisionModel, collision_model
-from harpia.services.paths.route import NoRoute, Route
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.route import NoRoute, Route
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from harpia.commands.plan import main
 from harpia.pddl import domain_text
-from harpia.services.planning.cli import main
 
 CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "plan-output.schema.json"
 MISSION = {

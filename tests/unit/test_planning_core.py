@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import msgspec
+from harpia.bench.synthetic import generated_problem, line_problem
 from harpia.schemas.goals import Goal
 from harpia.schemas.planning import DroneState, Plan, PlanFailure
 from harpia.schemas.topics import decoder, encode, topic
 from harpia.services.mesh.memory import MemoryBus, MemoryHub
 from harpia.services.mesh.runner import Service
 from harpia.services.planning.core import make_core
-from harpia.services.planning.synthetic import generated_problem, line_problem
 
 XS = {"base_1": 0.0, "region_1": 1000.0, "region_2": 2000.0}
 

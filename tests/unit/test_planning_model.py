@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+from harpia.bench.synthetic import generated_problem, line_problem
 from harpia.pddl import domain_text
 from harpia.schemas.drone import DroneProfile, TankProfile
 from harpia.schemas.goals import Goal
@@ -11,7 +12,6 @@ from harpia.schemas.planning import DroneState, PlanningProblem
 from harpia.services.planning import fast
 from harpia.services.planning.model import build
 from harpia.services.planning.problem import instance
-from harpia.services.planning.synthetic import generated_problem, line_problem
 from harpia.services.planning.validate import check, exact_schedule, up_plan
 from unified_planning.io import PDDLWriter
 

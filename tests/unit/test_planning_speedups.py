@@ -6,13 +6,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from harpia.bench.synthetic import generated_problem
 from harpia.schemas.planning import Plan
 from harpia.services.planning import fast, validate
 from harpia.services.planning.fast import Domain, Op, S, Succ
 from harpia.services.planning.model import build
 from harpia.services.planning.portfolio import solve
 from harpia.services.planning.problem import Instance, instance
-from harpia.services.planning.synthetic import generated_problem
 from harpia.services.planning.validate import Timed, check, exact_schedule, up_plan
 from unified_planning.engines.plan_validator import TimeTriggeredPlanValidator
 from unified_planning.engines.results import ValidationResultStatus

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from harpia.replay import cli
+from harpia.commands import replay as cli
 from harpia.replay import foxglove as fx
 from harpia.replay.reader import read_recording
 from harpia.replay.recorder import Recorder

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from harpia.replay import cli
+from harpia.commands import replay as cli
 from harpia.replay.layout import shipped
 from harpia.replay.recorder import Recorder
 from harpia.replay.writer import RecordingWriter

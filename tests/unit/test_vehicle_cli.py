@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from harpia.services.vehicle import cli
+from harpia.commands import sim as cli
 from harpia.services.vehicle.mavlink_link import parse_key
 
 

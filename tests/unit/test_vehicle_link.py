@@ -9,6 +9,9 @@ import pytest
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap, resolve_map
+from harpia.schemas.routing.collision import collision_model
+from harpia.schemas.routing.route import Route
+from harpia.schemas.routing.visgraph import plan
 from harpia.schemas.telemetry import GeofenceViolation, Telemetry, VehicleEvent
 from harpia.schemas.vehicle import (
     Arm,
@@ -21,9 +24,6 @@ from harpia.schemas.vehicle import (
     Recharge,
     Takeoff,
 )
-from harpia.services.paths.collision import collision_model
-from harpia.services.paths.route import Route
-from harpia.services.paths.visgraph import plan
 from harpia.services.vehicle import sim as sim_mod
 from harpia.services.vehicle.core import VehicleState, encode_all, make_core
 from harpia.services.vehicle.faults import load_scenario

@@ -22,7 +22,7 @@ from harpia.schemas.errors import HarpiaError, InputError, NoSolution
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.missionfile import load_mission
 from harpia.schemas.planning import Plan, PlanningProblem
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.outpaths import atomic_path, check_outputs, make_out_dir
 from harpia.services.planning.portfolio import ENGINES, solve
 from harpia.services.planning.problem import problem_from_mission

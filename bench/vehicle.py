@@ -1,7 +1,7 @@
 """Vehicle benchmarks: simulated seconds per wall second alone and through the mesh, MAVLink
 mission upload of 100 items, telemetry rates sustained. Writes docs/bench/vehicle.md.
 
-`python -m harpia.services.vehicle.bench [--out docs/bench/vehicle.md] [--repeat N]`
+`python -m harpia.bench.vehicle [--out docs/bench/vehicle.md] [--repeat N]`
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.vehicle import Arm, CommandDone, FlyRoute, Takeoff
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.mesh.testing import router, service_process, wait_until
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.vehicle.core import make_core
 from harpia.services.vehicle.wind import WindConfig
+from harpia.testing import router, service_process, wait_until
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
@@ -135,7 +135,7 @@ def bench_mavlink(fmap: FarmMap, tmp: Path, key: bytes | None, repeat: int) -> d
     port = free_udp_port()
     args = [
         "-m",
-        "harpia.services.vehicle.cli",
+        "harpia.commands.sim",
         "--map",
         "farm",
         "--mavlink",
@@ -174,7 +174,7 @@ def bench_bridge(tmp: Path) -> dict[str, float]:
     port = free_udp_port()
     sim = [
         "-m",
-        "harpia.services.vehicle.cli",
+        "harpia.commands.sim",
         "--map",
         "farm",
         "--mavlink",
@@ -231,7 +231,7 @@ def bench_bridge(tmp: Path) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m harpia.services.vehicle.bench")
+    ap = argparse.ArgumentParser(prog="python -m harpia.bench.vehicle")
     ap.add_argument("--out", default="docs/bench/vehicle.md")
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args(argv)
@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     signed = bench_mavlink(fmap, tmp, KEY, a.repeat)
     bridge = bench_bridge(tmp)
     took = time.perf_counter() - t_start
-    cmd = ["python", "-m", "harpia.services.vehicle.bench", *(sys.argv[1:] if argv is None else argv)]
+    cmd = ["python", "-m", "harpia.bench.vehicle", *(sys.argv[1:] if argv is None else argv)]
     lines = [
         header("Vehicle benchmark", cmd),
         f"The run took {took:.0f} s, all sections side by side. "

@@ -1,6 +1,6 @@
 """Fault detection benchmark: decision time vs plan length, and decision quality over a sweep.
 
-`python -m harpia.services.fault.bench [--plans N] [--out docs/bench/fault.md]`
+`python -m harpia.bench.fault [--plans N] [--out docs/bench/fault.md]`
 
 Decision time: the core's whole step for a query (estimate lookup, network from the per-plan
 cache, inference, decision), median and p99 over the plan's queries; beside it the first query of
@@ -21,11 +21,12 @@ from importlib.metadata import version
 from typing import Literal
 
 import numpy as np
+from harpia.bench import fault_loop as vehicle_loop
+from harpia.bench import fault_sim as sim
 from harpia.bench.report import header
 from harpia.schemas.fault import FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
-from harpia.services.fault import sim, vehicle_loop
 from harpia.services.fault.core import make_core
 from harpia.services.fault.network import load_pgmpy, ratio_prior
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
@@ -228,7 +229,7 @@ def report(
     import_s: float,
 ) -> str:
     lines = [
-        header("Fault detection benchmark", ["python", "-m", "harpia.services.fault.bench", *argv]),
+        header("Fault detection benchmark", ["python", "-m", "harpia.bench.fault", *argv]),
         f"The run took {wall_s:.0f} s. "
         "Analysis (hand-written, not regenerated): [fault-analysis.md](fault-analysis.md).",
         "",
@@ -268,7 +269,7 @@ def report(
         "",
         "## Decision quality",
         "",
-        f"Simulated missions (`services/fault/sim.py`): {goals} imaging goals on a 1.6 km square around one base,",
+        f"Simulated missions (`bench/fault_sim.py`): {goals} imaging goals on a 1.6 km square around one base,",
         "a greedy planner with the original's margins (25 % after a region so the 20 % abort rule is",
         "not hit by design, 5 % at a base), truth = planned drain / health x (1 + wind + gusts changing",
         "every 10 s, sd 0.1 + wind), telemetry every 2 s with 0.1 % reading noise.",
@@ -297,7 +298,7 @@ def report(
         "",
         "## Against the vehicle simulator",
         "",
-        "`services/fault/vehicle_loop.py`: the vehicle core (services/vehicle: effort-dependent drain,",
+        "`bench/fault_loop.py`: the vehicle core (services/vehicle: effort-dependent drain,",
         "climbs, Ornstein-Uhlenbeck gusts, health) flies each action as the mission manager commands it",
         "(arm, take off, fly the visibility-graph route, the paths service's survey pattern, return to",
         "base and land, recharge), and its 1 Hz telemetry feeds the fault core. Plans: the greedy planner",

@@ -17,20 +17,20 @@ from typing import Any, cast
 
 import msgspec
 import numpy as np
+from harpia.bench import fault_sim as sim
 from harpia.schemas.base import GeoPoint
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.geo import FarmMap, resolve_map
 from harpia.schemas.planning import PlanAction
+from harpia.schemas.routing.collision import collision_model
+from harpia.schemas.routing.route import NoRoute
 from harpia.schemas.telemetry import Telemetry, VehicleStatus
 from harpia.schemas.vehicle import Arm, CommandAck, FlyRoute, Recharge, ReturnToBase, Takeoff, VehicleReply
-from harpia.services.fault import sim
 from harpia.services.fault.core import FaultParams, make_core
 from harpia.services.fault.estimator import EstimatorParams
 from harpia.services.paths import planners
-from harpia.services.paths.collision import collision_model
 from harpia.services.paths.coverage import coverage
-from harpia.services.paths.route import NoRoute
 from harpia.services.vehicle import core as vehicle
 from harpia.services.vehicle.wind import WindConfig
 

@@ -19,11 +19,11 @@ from typing import Any
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError, NoSolution
 from harpia.schemas.geo import FarmMap, resolve_map
-from harpia.services.mesh.cli import ArgParser, guarded, parse_lonlat, print_json
-from harpia.services.paths.collision import collision_model
+from harpia.schemas.routing.collision import collision_model
+from harpia.schemas.routing.route import XY, NoRoute
+from harpia.services.mesh.argparsing import ArgParser, guarded, parse_lonlat, print_json
 from harpia.services.paths.core import plan_route
 from harpia.services.paths.coverage import coverage
-from harpia.services.paths.route import XY, NoRoute
 
 
 def parser(prog: str) -> ArgParser:

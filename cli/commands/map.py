@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from harpia.schemas.geo import resolve_map
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 
 
 def main(argv: list[str], prog: str) -> int:

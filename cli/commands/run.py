@@ -21,6 +21,7 @@ from importlib import resources
 from typing import Any
 
 import msgspec
+from harpia.commands import run_mavlink as mavlink_run
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.geo import resolve_map
@@ -28,10 +29,9 @@ from harpia.schemas.goals import GoalAck, MissionSpec, MissionStart
 from harpia.schemas.mission import MissionStatus, MissionSummary
 from harpia.schemas.missionfile import load_mission, parse_mission
 from harpia.schemas.topics import topic
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
 from harpia.services.mesh.outpaths import check_outputs, make_out_dir, os_error, writing_below
-from harpia.services.mission import mavlink_run
 
 DEMO_MISSION = "demo_mission.json"
 

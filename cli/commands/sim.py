@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
-from harpia.services.mesh.cli import ArgParser, guarded
+from harpia.services.mesh.argparsing import ArgParser, guarded
 from harpia.services.vehicle.faults import load_scenario, schedule
 from harpia.services.vehicle.service import add_vehicle_args, wind_from_args
 

@@ -1,6 +1,6 @@
 """Planner benchmark: plan time and makespan per engine on the shipped farm and campus maps.
 
-    python -m harpia.services.planning.bench [--out docs/bench/planning.md] [--tamer-cap S]
+    python -m harpia.bench.planning [--out docs/bench/planning.md] [--tamer-cap S]
         [--kairos-cap S] [--no-external] [--repeats N]
 
 Goals are chosen reproducibly among the goals *feasible* at each health (the feasibility
@@ -96,7 +96,7 @@ def run(p: PlanningProblem, engine: str, cap: float, repeats: int = 1) -> tuple[
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m harpia.services.planning.bench")
+    ap = argparse.ArgumentParser(prog="python -m harpia.bench.planning")
     ap.add_argument("--out", default="docs/bench/planning.md")
     ap.add_argument("--tamer-cap", type=float, default=20.0)
     ap.add_argument("--kairos-cap", type=float, default=30.0)
@@ -164,7 +164,7 @@ def write(
     args: argparse.Namespace, cells: list[Cell], feas: dict[tuple[str, float], int], argv: Sequence[str] = ()
 ) -> None:
     lines = [
-        header("Task planning benchmark", ["python", "-m", "harpia.services.planning.bench", *argv]),
+        header("Task planning benchmark", ["python", "-m", "harpia.bench.planning", *argv]),
         f"Tamer cap {args.tamer_cap:g} s, kairos anytime {args.kairos_cap:g} s, "
         f"fast = median of {args.repeats} runs; every engine ran in the same run. "
         "Analysis (hand-written, not regenerated): [planning-analysis.md](planning-analysis.md).",

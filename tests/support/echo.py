@@ -1,6 +1,6 @@
 """A tiny real service for tests and benchmarks of the mesh: it acknowledges every vehicle command.
 
-`python -m harpia.services.mesh.echo --name echo1 [common service options]` subscribes to
+`python -m harpia.testing.echo --name echo1 [common service options]` subscribes to
 `harpia/<uav>/vehicle/command` and answers each command on `harpia/<uav>/vehicle/reply` with a
 CommandAck carrying the same cmd_id and, in `reason`, its own name (so that a test can tell which
 of several echoes answered). It declares the liveliness token `<uav>/<name>` like any service.
@@ -13,7 +13,7 @@ from typing import Any
 
 import msgspec
 from harpia.schemas.vehicle import CommandAck
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.shell import ServiceContext, serve
 
 IN_TOPIC = "vehicle/command"

@@ -1,6 +1,6 @@
 """Several drones on one mesh, and the load benchmark (issue 8 item 5).
 
-`python -m harpia.services.mission.fleet [--sizes 1,4,16] [--seed S] [--out docs/bench/fleet.md]`
+`python -m harpia.bench.fleet [--sizes 1,4,16] [--seed S] [--out docs/bench/fleet.md]`
 flies N simulated drones at once for each N and writes the report; `... fleet run --drones N`
 flies one fleet and prints its figures as JSON.
 
@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from harpia.bench.report import header
 from harpia.schemas.errors import InputError, MeshError
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 SERVICES = ("vehicle", "paths", "planning", "fault", "goals", "mission")
@@ -80,8 +80,8 @@ def fleet_missions(
 ) -> list[DroneMission]:
     """N missions, one per drone uav1..uavN, reproducible from `seed`: maps in turn, 2-4
     take_image goals drawn from the regions a full battery can survey (table3.feasible_regions)."""
+    from harpia.bench.table3 import feasible_regions
     from harpia.schemas.geo import resolve_map
-    from harpia.services.mission.table3 import feasible_regions
 
     if n < 1:
         raise InputError(f"--drones {n}: must be at least 1")
@@ -531,7 +531,7 @@ def run_fleet(
             [
                 sys.executable,
                 "-m",
-                "harpia.services.mission.fleet",
+                "harpia.bench.fleet",
                 "observe",
                 "--endpoint",
                 endpoint,
@@ -1016,7 +1016,7 @@ def _sizes(text: str) -> list[tuple[int, int]]:
     return out
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.services.mission.fleet") -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "python -m harpia.bench.fleet") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["observe"]:
         ap = ArgParser(prog=f"{prog} observe")

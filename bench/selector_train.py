@@ -1,4 +1,4 @@
-"""`python -m harpia.services.paths.train`: label routes with the paper's eqs. 13–16, train the
+"""`python -m harpia.bench.selector_train`: label routes with the paper's eqs. 13–16, train the
 KNN selector (K = 3) and write the model (services/paths/selector.json) and its report
 (docs/bench/selector.md).
 
@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 from harpia.bench.report import header
 from harpia.schemas.geo import resolve_map
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import collision_model
+from harpia.schemas.routing.route import Route
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.paths import planners, visgraph
-from harpia.services.paths.collision import collision_model
-from harpia.services.paths.route import Route
+from harpia.services.paths import planners
 from harpia.services.paths.selector import features, model_from_dict
 
 PLANNERS = ("hga", "rrt", "pfp")
@@ -117,7 +118,7 @@ def label(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m harpia.services.paths.train")
+    ap = argparse.ArgumentParser(prog="python -m harpia.bench.selector_train")
     ap.add_argument("--random-pairs", type=int, default=30, help="random free pairs per shipped map")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3, help="runs per planner and pair (t = median CPU time)")
@@ -152,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         "scaler": {"mean": scaler.mean_.tolist(), "scale": scale.tolist()},
         "points": xtr.tolist(),
         "labels": ytr,
-        "trained_by": "python -m harpia.services.paths.train " + " ".join(argv or sys.argv[1:]),
+        "trained_by": "python -m harpia.bench.selector_train " + " ".join(argv or sys.argv[1:]),
     }
     # Labels come from measured CPU times, so a retrain need not give the shipped model: the report
     # says whether this run's model is the one in selector.json (read before --out may replace it).
@@ -222,7 +223,7 @@ def write_report(
 ) -> None:
     from sklearn.metrics import confusion_matrix
 
-    cmd = ["python", "-m", "harpia.services.paths.train", *argv]
+    cmd = ["python", "-m", "harpia.bench.selector_train", *argv]
     lines = [header("Planner selector (KNN, K = 3): training report", cmd), f"The run took {total_s:.0f} s."]
     if shipped_note:
         lines.append(f"The model trained in this run is {shipped_note}.")

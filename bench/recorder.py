@@ -1,6 +1,6 @@
 """Recorder benchmark: messages per second written to MCAP with zstd, and nothing dropped.
 
-`python -m harpia.replay.bench [--n N] [--repeat R] [--out docs/bench/recorder.md]`
+`python -m harpia.bench.recorder [--n N] [--repeat R] [--out docs/bench/recorder.md]`
 (also `harpia bench recorder`). Side by side in one run, so that a machine shared with other work
 gives comparable ratios:
 
@@ -119,7 +119,7 @@ def bench_core(key: str, payloads: list[bytes], repeat: int) -> tuple[float, int
 PUBLISHER = """
 import sys, time, json
 from harpia.services.mesh.zenoh_bus import ZenohBus
-from harpia.replay.bench import feedback_payload, telemetry_payload
+from harpia.bench.recorder import feedback_payload, telemetry_payload
 ep, kind, n, rate = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
 make = feedback_payload if kind == "feedback" else telemetry_payload
 payloads = [make(i) for i in range(n)]
@@ -145,7 +145,7 @@ print(json.dumps({"published": n, "publish_s": dt}))
 
 
 def bench_process(kind: str, n: int, tmp: Path, rate: float = 0.0) -> dict[str, Any]:
-    from harpia.services.mesh.testing import router, stop_process, wait_until
+    from harpia.testing import router, stop_process, wait_until
 
     out = tmp / f"proc-{kind}.mcap"
     with router(log=tmp / "router.log") as ep:
@@ -207,7 +207,7 @@ def report(res: dict[str, Any], args: argparse.Namespace) -> str:
     w, ws, ratio = res["writer_fast"], res["writer_stock"], res["zstd_ratio"]
     opts = {"--n": args.n, "--repeat": args.repeat, "--process-repeat": args.process_repeat}
     lines = [
-        header("Recorder benchmark", ["python", "-m", "harpia.replay.bench", *(f"{k}={v}" for k, v in opts.items())]),
+        header("Recorder benchmark", ["python", "-m", "harpia.bench.recorder", *(f"{k}={v}" for k, v in opts.items())]),
         f"Load average {res['load'][0]:.1f} at the start, {res['load'][1]:.1f} at the end ({os.cpu_count()} cores: "
         "above that, other work was competing for the CPU). "
         "Analysis (hand-written, not regenerated): [recorder-analysis.md](recorder-analysis.md).",

@@ -23,8 +23,8 @@ from typing import Literal
 import numpy as np
 import shapely
 from harpia.schemas.geo import FarmMap
-from harpia.services.paths.raycast import OUTSIDE, BoolArray, FloatArray, RayCaster, polygons_of
-from harpia.services.paths.route import XY
+from harpia.schemas.routing.raycast import OUTSIDE, BoolArray, FloatArray, RayCaster, polygons_of
+from harpia.schemas.routing.route import XY
 from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points, unary_union

@@ -1,4 +1,4 @@
-"""`python -m harpia.services.mission.selector_effect`: the mission-level effect of the KNN
+"""`python -m harpia.bench.selector_missions`: the mission-level effect of the KNN
 selector (`auto`) against always using one path planner.
 
 The same missions (the Table 3 campus and farm scenarios at health 1.0 and 0.5, 4 and 6 goals,
@@ -18,15 +18,15 @@ import time
 from typing import Any
 
 from harpia.bench.report import header
-from harpia.services.mesh.cli import ArgParser
+from harpia.bench.table3 import Scenario, feasible_regions, mission_for
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.mission.table3 import Scenario, feasible_regions, mission_for
 
 PLANNERS = ("visgraph", "auto", "rrt", "hga", "pfp")
 
 
 def fly(sc: Scenario, seed: int, planner: str, out_dir: str) -> dict[str, Any]:
-    from harpia.services.mission.cli import add_run_args, execute
+    from harpia.commands.run import add_run_args, execute
 
     mission = mission_for(sc, seed, feasible_regions(sc.map))
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         header(
             "Path-planner selection at mission level",
-            ["python", "-m", "harpia.services.mission.selector_effect", *(sys.argv[1:] if argv is None else argv)],
+            ["python", "-m", "harpia.bench.selector_missions", *(sys.argv[1:] if argv is None else argv)],
         ),
         f"The run took {time.monotonic() - t0:.0f} s wall. "
         f"The same {len(scenarios) * args.seeds} missions (campus and farm, "

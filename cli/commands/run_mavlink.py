@@ -64,7 +64,7 @@ def bridge_args(link: str, start: str) -> list[str]:
 
 def sim_command(args: argparse.Namespace, map_arg: str, start: str, port: int) -> list[str]:
     """`harpia sim` as the MAVLink vehicle of this mission: same map, drone, health, seed, faults."""
-    cmd = [sys.executable, "-m", "harpia.services.vehicle.cli", "--map", map_arg, "--mavlink"]
+    cmd = [sys.executable, "-m", "harpia.commands.sim", "--map", map_arg, "--mavlink"]
     cmd += [f"udpout:127.0.0.1:{port}", "--speedup", str(args.speedup), "--start", start]
     cmd += ["--health", str(args.health), "--seed", str(args.seed), "--uav", args.uav]
     cmd += ["--link-timeout", str(args.link_timeout), "--max-seconds", str(args.timeout + 60.0)]

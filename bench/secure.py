@@ -1,10 +1,10 @@
 """What the secure profile costs: plain TCP vs mutual TLS vs mutual TLS + access control.
 
-`python -m harpia.deploy.secure.bench [--rounds R] [--n N] [--opens K] [--out docs/bench/secure.md]`
+`python -m harpia.bench.secure [--rounds R] [--n N] [--opens K] [--out docs/bench/secure.md]`
 
 Three routers run side by side on 127.0.0.1 (plain TCP; mTLS without rules; mTLS with the
 profile's access control), each with a real echo service process standing in for the vehicle
-(`harpia.services.mesh.echo --name vehicle`, which answers vehicle/command on vehicle/reply).
+(`harpia.testing.echo --name vehicle`, which answers vehicle/command on vehicle/reply).
 Measured, the three profiles interleaved round by round so that load from other work on the
 shared cores hits them alike (the ratios are the figures to read):
 1. round trip: the mission identity publishes an Arm, waits for the CommandAck (decoded);
@@ -35,8 +35,8 @@ from harpia.schemas.errors import MeshError
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.mesh.testing import free_port, service_process, stop_process
 from harpia.services.mesh.zenoh_bus import ZenohBus
+from harpia.testing import free_port, service_process, stop_process
 
 MAKE_CERTS = Path(__file__).with_name("make-certs.sh")
 PROFILES = ("tcp", "mtls", "mtls+acl")
@@ -95,7 +95,7 @@ def _setup(stack: ExitStack, tmp: Path) -> list[Side]:
     stack.enter_context(_router(["--listen", tls2, "--config", str(noacl)], tmp / "r-mtls.log"))
     stack.enter_context(_router(["--listen", tls_ep, "--config", str(configs / "router.json5")], tmp / "r-acl.log"))
     for s in sides:
-        args = ["-m", "harpia.services.mesh.echo", "--name", "vehicle", "--endpoint", s.endpoint]
+        args = ["-m", "harpia.testing.echo", "--name", "vehicle", "--endpoint", s.endpoint]
         args += ["--max-seconds", "600"] + (["--zenoh-config", str(s.vehicle)] if s.vehicle else [])
         stack.enter_context(service_process(args, tmp / f"echo-{s.name.replace('+', '-')}.log"))
     return sides
@@ -159,7 +159,7 @@ def report(res: dict[str, dict[str, float]], argv: list[str]) -> str:
     lines = [
         header(
             "Secure profile cost: plain TCP vs mutual TLS vs mutual TLS + access control",
-            ["python", "-m", "harpia.deploy.secure.bench", *argv],
+            ["python", "-m", "harpia.bench.secure", *argv],
         ),
         f"{platform.python_implementation()}, eclipse-zenoh {version('eclipse-zenoh')}. "
         "Profiles were measured interleaved, so compare the ratios; absolute figures move with the load.",

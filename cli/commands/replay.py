@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from harpia.replay.reader import Recording, read_recording
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.outpaths import atomic_write_text, check_outputs
 
 # Metadata values longer than this (the map's GeoJSON, the mission text) are summarised.

@@ -13,8 +13,8 @@ import msgspec
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove
 from harpia.schemas.topics import topic
+from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import receive_until
-from harpia.services.mesh.cli import ArgParser, guarded, print_json
 from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT
 
 

@@ -1,6 +1,6 @@
 """Mesh benchmarks: round trip through our Bus vs raw Zenoh, and launcher start-up.
 
-`python -m harpia.deploy.bench [--rounds R] [--n N] [--out docs/bench/mesh.md]`
+`python -m harpia.bench.mesh [--rounds R] [--n N] [--out docs/bench/mesh.md]`
 
 1. Round trip between two processes through the router. *Ours*: a client ZenohBus publishes a
    VehicleCommand (msgspec JSON), the echo service (runner.Service in its own process) decodes it,
@@ -37,8 +37,8 @@ from harpia.schemas.errors import HarpiaError
 from harpia.schemas.vehicle import Arm
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.mesh.testing import endpoint, free_port, router, service_process
 from harpia.services.mesh.zenoh_bus import ZenohBus, close_session, make_config, open_session, undeclare
+from harpia.testing import endpoint, free_port, router, service_process
 
 # ---- the raw side ---------------------------------------------------------------------------
 # The QoS our Bus gives control topics (reliable, block); zenoh-python's defaults are best effort
@@ -159,8 +159,8 @@ def stats(xs: list[float]) -> dict[str, float]:
 
 def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dict[str, Any]:
     with router(log=tmp / "router.log") as ep:
-        echo_cmd = ["-m", "harpia.services.mesh.echo", "--name", "bench", "--endpoint", ep]
-        raw_cmd = ["-m", "harpia.deploy.bench", "--raw-echo", "--endpoint", ep]
+        echo_cmd = ["-m", "harpia.testing.echo", "--name", "bench", "--endpoint", ep]
+        raw_cmd = ["-m", "harpia.bench.mesh", "--raw-echo", "--endpoint", ep]
         with (
             service_process(echo_cmd, tmp / "echo.log"),
             service_process(raw_cmd, tmp / "raw.log"),
@@ -212,7 +212,7 @@ def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dic
 def echo_mesh(n: int) -> LauncherConfig:
     text = f'[mesh]\nendpoint = "{endpoint(free_port())}"\n'
     for i in range(n):
-        text += f'[[services]]\nname = "e{i}"\nmodule = "harpia.services.mesh.echo"\nargs = ["--name", "e{i}"]\n'
+        text += f'[[services]]\nname = "e{i}"\nmodule = "harpia.testing.echo"\nargs = ["--name", "e{i}"]\n'
     return parse_config(text, "bench mesh")
 
 
@@ -269,7 +269,7 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
     o, r, rl = rt["ours"], rt["raw"], rt["rawloop"]
     ratio50, ratio99 = o["p50"] / r["p50"], o["p99"] / r["p99"]
     lines = [
-        header("Mesh benchmark", ["python", "-m", "harpia.deploy.bench", *argv]),
+        header("Mesh benchmark", ["python", "-m", "harpia.bench.mesh", *argv]),
         f"{platform.python_implementation()}, eclipse-zenoh {version('eclipse-zenoh')}, msgspec {version('msgspec')}; "
         "read the ratios, the absolute figures move with the load. "
         "Analysis (hand-written, not regenerated): [mesh-analysis.md](mesh-analysis.md).",
@@ -329,7 +329,7 @@ def report(rt: dict[str, Any], st: dict[str, Any], argv: list[str]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else argv
-    ap = argparse.ArgumentParser(prog="python -m harpia.deploy.bench")
+    ap = argparse.ArgumentParser(prog="python -m harpia.bench.mesh")
     ap.add_argument("--raw-echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--loop", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--endpoint", default="", help=argparse.SUPPRESS)

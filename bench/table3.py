@@ -26,7 +26,7 @@ import numpy as np
 from harpia.bench.report import header
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.geo import resolve_map
-from harpia.services.mesh.cli import ArgParser
+from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.outpaths import atomic_path, atomic_write_text, make_out_dir, parse_check
 
 # The paper's Table 3: (health %, map, goals) -> (replans, AG/HGA, RRT, PFP, mean POPF time s).
@@ -100,7 +100,7 @@ def mission_for(sc: Scenario, seed: int, regions: list[str]) -> dict[str, Any]:
 
 
 def fly(sc: Scenario, seed: int, mission: dict[str, Any], out_dir: str, timeout: float) -> dict[str, Any]:
-    from harpia.services.mission.cli import add_run_args, execute
+    from harpia.commands.run import add_run_args, execute
 
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(mission, f)

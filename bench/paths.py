@@ -1,4 +1,4 @@
-"""`python -m harpia.services.paths.bench`: the route planners side by side, with OMPL.
+"""`python -m harpia.bench.paths`: the route planners side by side, with OMPL.
 
 Scenarios: every base/region pair of the shipped maps, and random fields of 20 overlapping
 rotated squares with start and goal about 1 km apart. Per planner: time per route (median, p90),
@@ -28,10 +28,11 @@ from harpia.bench.report import header
 from harpia.schemas.drone import DEFAULT_PROFILE
 from harpia.schemas.frame import EnuFrame
 from harpia.schemas.geo import FarmMap, map_from_geojson, resolve_map
+from harpia.schemas.routing import visgraph
+from harpia.schemas.routing.collision import CollisionModel, collision_model
+from harpia.schemas.routing.route import XY, Route
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
-from harpia.services.paths import planners, visgraph
-from harpia.services.paths.collision import CollisionModel, collision_model
-from harpia.services.paths.route import XY, Route
+from harpia.services.paths import planners
 from shapely import affinity
 
 OURS = ("visgraph", "rrt", "hga", "pfp")
@@ -210,14 +211,14 @@ def ompl_runner(cm: CollisionModel) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m harpia.services.paths.bench")
+    ap = argparse.ArgumentParser(prog="python -m harpia.bench.paths")
     ap.add_argument("--fields", type=int, default=30, help="random fields of 20 squares")
     ap.add_argument("--no-ompl", action="store_true")
     ap.add_argument("--out", default=str(REPO / "docs" / "bench" / "paths.md"))
     args = ap.parse_args(argv)
     parse_check(ap, args, files=["--out"])  # before the minutes of benchmark
     t_all = time.perf_counter()
-    cmd = ["python", "-m", "harpia.services.paths.bench", *(argv if argv is not None else sys.argv[1:])]
+    cmd = ["python", "-m", "harpia.bench.paths", *(argv if argv is not None else sys.argv[1:])]
     lines = [
         header("Path planners: benchmark", cmd),
         "All planners ran in this one process, one after the other: compare the columns, not absolute "

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from harpia.services.paths.collision import CollisionModel
-from harpia.services.paths.raycast import FloatArray, polygons_of
-from harpia.services.paths.route import XY, NoRoute, Route, RouteResult, dedupe
+from harpia.schemas.routing.collision import CollisionModel
+from harpia.schemas.routing.raycast import FloatArray, polygons_of
+from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult, dedupe
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry.polygon import orient

@@ -1,0 +1,1 @@
+"""One module per `harpia` subcommand: argument parsing and printing; `main(argv, prog)`."""

@@ -124,7 +124,14 @@ def test_rejected_command_and_malformed_input_over_the_mesh(mesh: tuple[str, Pat
         out = command(bus, Takeoff(cmd_id=5, alt_m=10.0))
         ack = next(m for m in out if isinstance(m, CommandAck))
         assert not ack.accepted and ack.reason == "not armed"
+        # The log line travels on its own subscription (another Zenoh thread): it may come
+        # after the rejection, so wait for it (bounded) rather than expect it among `out`.
         logs = [m for m in out if isinstance(m, LogMessage)]
-        assert any("malformed" in m.text for m in logs)
+        deadline = time.monotonic() + WAIT_S
+        while not any("malformed" in m.text for m in logs) and time.monotonic() < deadline:
+            env = bus.recv(0.05)
+            if env is not None and env.key.endswith("/log"):
+                logs.append(decode_envelope(env)[1])
+        assert any("malformed" in m.text for m in logs), logs
         # the service goes on
         assert command(bus, Arm(cmd_id=6))[-1].ok

@@ -15,7 +15,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # typing only: importing zenoh here would load it for every user of this module
     from harpia.services.mesh.zenoh_bus import ZenohBus
@@ -96,7 +96,8 @@ def wait_routed(bus: ZenohBus, key: str, what: str = "", timeout: float = WAIT_S
     "let the subscription reach the router" sleep only hoped for."""
     import zenoh
 
-    pub = bus.session.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE)
+    # Any: the wheel's stubs type matching_status as a bool and undeclare() as untyped.
+    pub: Any = bus.session.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE)
     try:
         eventually(lambda: bool(pub.matching_status.matching), what or f"a remote subscriber for {key}", timeout)
     finally:

@@ -30,6 +30,7 @@ from typing import Any
 
 import zenoh
 from harpia.bench.report import header
+from harpia.bench.stats import percentile
 from harpia.deploy.config import LauncherConfig, load_config, parse_config
 from harpia.deploy.launcher import Launcher
 from harpia.schemas import topics as reg
@@ -37,6 +38,7 @@ from harpia.schemas.errors import HarpiaError
 from harpia.schemas.vehicle import Arm
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
+from harpia.services.mesh.signals import StopOnSignal
 from harpia.services.mesh.zenoh_bus import ZenohBus, close_session, make_config, open_session, undeclare
 from harpia.testing import endpoint, free_port, router, service_process
 
@@ -52,13 +54,8 @@ RAW_QOS: dict[str, Any] = {
 def raw_echo(ep: str, seconds: float, loop: bool) -> int:
     """The raw echo process: bytes untouched, answered from the subscriber callback (the fastest
     raw echo), or (`loop`) handed to one loop thread first, the threading model of our runner."""
-    import signal
-    import threading
-
     name = "rawloop" if loop else "raw"
-    done = threading.Event()
-    for s in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(s, lambda *_: done.set())
+    done = StopOnSignal()
     with open_session(make_config("client", [ep]), ep) as session:
         pub = session.declare_publisher(f"bench/{name}/pong", **RAW_QOS)
         inbox: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
@@ -148,13 +145,8 @@ def raw_throughput(c: RawClient, payload: bytes, n: int) -> float:
     return throughput(lambda i: c.ping(payload), lambda: c.pong(5.0) is not None, n)
 
 
-def pct(xs: list[float], q: float) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(q * len(s)))]
-
-
 def stats(xs: list[float]) -> dict[str, float]:
-    return {"p50": pct(xs, 0.5), "p99": pct(xs, 0.99), "mean": statistics.fmean(xs)}
+    return {"p50": percentile(xs, 50), "p99": percentile(xs, 99), "mean": statistics.fmean(xs)}
 
 
 def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dict[str, Any]:
@@ -186,7 +178,7 @@ def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dic
                     lat["ours"] += a
                     lat["raw"] += b
                     lat["rawloop"] += round_trips_raw(raws["rawloop"], payload, per_round)
-                    ratios.append(pct(a, 0.5) / pct(b, 0.5))
+                    ratios.append(percentile(a, 50) / percentile(b, 50))
                 cmd = reg.topic("vehicle/command")
                 tput: dict[str, list[float]] = {k: [] for k in lat}
                 for _ in range(3):

@@ -31,8 +31,8 @@ from harpia.schemas.planning import Plan, PlanningProblem
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths.table import distance_table
 from harpia.services.planning.feasibility import need_pct, reachable_bases
-from harpia.services.planning.portfolio import solve
 from harpia.services.planning.problem import goal_task, instance, problem_from_mission
+from harpia.services.planning.runtime import solve
 
 MAPS = ("farm", "campus")
 GOALS = (2, 4, 6, 8, 12)

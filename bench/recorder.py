@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from harpia.bench.report import header
+from harpia.deploy import registry
 from harpia.replay.reader import read_recording
 from harpia.replay.recorder import Recorder
 from harpia.replay.writer import RecordingWriter
@@ -153,7 +154,7 @@ def bench_process(kind: str, n: int, tmp: Path, rate: float = 0.0) -> dict[str, 
             [
                 sys.executable,
                 "-m",
-                "harpia.replay.recorder",
+                registry.get(registry.RECORDER).module,
                 "--endpoint",
                 ep,
                 "--out",

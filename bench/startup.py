@@ -32,6 +32,7 @@ from pathlib import Path
 
 import msgspec
 from harpia.bench.report import header
+from harpia.deploy import registry
 from harpia.schemas.planning import PlanningProblem
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
@@ -136,7 +137,7 @@ def _service_runs(
     with router() as ep, ZenohBus(endpoint=ep) as bus:
         bus.subscribe(topic("planning/plan"))
         bus.watch_liveliness(on_token, "uav1/*")
-        cmd = [sys.executable, "-m", "harpia.services.planning.service", "--endpoint", ep, "--max-seconds", "300"]
+        cmd = [sys.executable, "-m", registry.get("planning").module, "--endpoint", ep, "--max-seconds", "300"]
         for i in range(runs):
             live.clear()
             t0 = time.perf_counter()
@@ -199,7 +200,7 @@ def measure(
         out = [Figure(k, shown(c), tuple(samples[k]), t, tuple(cpus[k])) for k, (c, t) in cmds.items()]
         if service:
             ready, first, solve = _service_runs(_problem(mission), runs, env)
-            svc = "python -m harpia.services.planning.service --endpoint E"
+            svc = f"python -m {registry.get('planning').module} --endpoint E"
             out += [
                 Figure("planning service: spawn to ready", svc, tuple(ready), None),
                 Figure("planning service: first plan after ready (6 goals)", svc, tuple(first), TARGET_FIRST_PLAN_S),

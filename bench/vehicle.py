@@ -11,7 +11,6 @@ import os
 os.environ["MAVLINK20"] = "1"
 
 import argparse
-import socket
 import statistics
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from harpia.bench.report import header
+from harpia.deploy import registry
 from harpia.schemas import topics as reg
 from harpia.schemas.base import GeoPoint
 from harpia.schemas.drone import DEFAULT_PROFILE
@@ -30,7 +30,7 @@ from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.vehicle.core import make_core
 from harpia.services.vehicle.wind import WindConfig
-from harpia.testing import router, service_process, wait_until
+from harpia.testing import free_udp_port, router, service_process, wait_until
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
@@ -70,7 +70,7 @@ def bench_alone(fmap: FarmMap, wind: WindConfig, repeat: int) -> dict[str, float
 
 def bench_mesh(fmap: FarmMap, tmp: Path) -> dict[str, float]:
     with router(log=tmp / "router.log") as ep:
-        args = ["-m", "harpia.services.vehicle.service", "--endpoint", ep, "--map", "farm", "--max-seconds", "120"]
+        args = ["-m", registry.get("vehicle").module, "--endpoint", ep, "--map", "farm", "--max-seconds", "120"]
         with service_process(args, tmp / "vehicle.log"), ZenohBus(endpoint=ep) as bus:
             bus.subscribe_raw(f"harpia/{bus.uav}/vehicle/*")
             if bus.wait_for({"uav1/vehicle"}, timeout=15.0):
@@ -93,12 +93,6 @@ def bench_mesh(fmap: FarmMap, tmp: Path) -> dict[str, float]:
                         break
             wall = time.perf_counter() - t0
     return {"sim_s": last_t, "wall_s": wall, "ratio": last_t / wall, "telemetry": tel, "tel_rate": tel / wall}
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def upload(c: Any, items: list[tuple[float, float]]) -> float:
@@ -191,7 +185,7 @@ def bench_bridge(tmp: Path) -> dict[str, float]:
     with router(log=tmp / "router2.log") as ep:
         br = [
             "-m",
-            "harpia.services.vehicle.bridge",
+            registry.alternative("vehicle").module,
             "--endpoint",
             ep,
             "--map",

@@ -4,6 +4,7 @@
     [mission]  map, drone ("" = embedded profile), health, seed, start (base name, "" = the map's first)
     [launcher] start_timeout_s, backoff_initial_s, backoff_max_s, max_restarts
     [[services]] name, module, args = [...], restart = true
+                 (none in the file: the registry's standard mesh, deploy/registry.py)
 
 Every fault raises InputError with one line naming the file and the key (`mission.health`,
 `services[2].module`); unknown keys are faults too, so a typo does not pass silently.
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import msgspec
+from harpia.deploy import registry
 from harpia.schemas.errors import InputError
 
 DEFAULT_CONFIG = Path(__file__).with_name("harpia.toml")
@@ -116,6 +118,10 @@ def parse_config(text: str, what: str = "config") -> LauncherConfig:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"{what}: invalid TOML: {e}") from None
+    if "services" not in raw:
+        # A file that lists no services (the shipped one among them) starts the standard mesh;
+        # one that lists any replaces it whole.
+        raw["services"] = [{"name": d.name, "module": d.module} for d in registry.services()]
     return _convert(raw, what)
 
 

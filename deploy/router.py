@@ -7,10 +7,9 @@ same job. `python -m harpia.deploy.router --listen tcp/127.0.0.1:7447` runs unti
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 
+from harpia.services.mesh.signals import StopOnSignal
 from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT, close_session, make_config, open_session
 
 
@@ -28,9 +27,7 @@ def main(argv: list[str] | None = None) -> int:
         conf = make_config("router", None, listen)
         # Timestamps on every sample, so that late-joiner caches can order what they hold.
         conf.insert_json5("timestamping/enabled", '{"router": true}')
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopOnSignal()
     session = open_session(conf, ",".join(listen))
     try:
         print(f"router listening on {', '.join(listen)}", file=sys.stderr, flush=True)

@@ -14,7 +14,6 @@ otherwise the differing versions are printed and floats compare within a relativ
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import sys
@@ -22,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import msgspec
+from harpia.deploy import registry
 from harpia.replay.compare import DEFAULT_REL, Tolerance, first_diff
 from harpia.replay.environment import RECORD as ENV_RECORD
 from harpia.replay.environment import differences, environment
@@ -31,39 +31,11 @@ from harpia.schemas.topics import BY_NAME
 from harpia.services.mesh.bus import Envelope
 from harpia.services.mesh.capture import CaptureBus
 from harpia.services.mesh.runner import Service
-from harpia.services.mesh.shell import ServiceContext, common_parser
+from harpia.services.mesh.shell import ServiceContext
 
-
-@dataclass(frozen=True)
-class ShellSpec:
-    """How to rebuild a service's core the way its shell did: module, inputs, factories."""
-
-    module: str
-    inputs: tuple[str, ...]
-    build: str = "build"  # the shell's (ServiceContext) -> (step, state) factory
-    extra_args: str = ""  # the shell's function adding its own options to the common parser
-
-
-SERVICES: dict[str, ShellSpec] = {
-    "vehicle": ShellSpec("harpia.services.vehicle.service", ("vehicle/command",), extra_args="add_vehicle_args"),
-    "paths": ShellSpec("harpia.services.paths.service", ("paths/request",)),
-    "planning": ShellSpec("harpia.services.planning.service", ("planning/problem",), "_build", "_extra"),
-    "fault": ShellSpec("harpia.services.fault.service", ("vehicle/telemetry", "fault/query")),
-    "goals": ShellSpec("harpia.services.goals.service", ("goals/request", "paths/reply", "mission/status")),
-    "mission": ShellSpec(
-        "harpia.services.mission.service",
-        (
-            "planning/problem",
-            "planning/plan",
-            "fault/decision",
-            "paths/reply",
-            "vehicle/telemetry",
-            "vehicle/reply",
-            "goals/accepted",
-        ),
-        extra_args="extra_args",
-    ),
-}
+# The services whose cores are rebuilt, in launch order: the registry's, each rebuilt from its
+# module's SHELL (inputs, options, core factory) as its process built it.
+SERVICES: tuple[str, ...] = registry.core_services()
 # Topics a live vehicle streams on its own clock: with the MAVLink bridge in the vehicle's place
 # (listed as `bridge` in the metadata), they reach each service interleaved with its other
 # inputs in an order the recorder cannot see, so a core fed by them is not replayable.
@@ -114,14 +86,11 @@ def _service_argv(rec: Recording) -> dict[str, list[str]]:
 
 
 def build_service(name: str, argv: list[str]) -> Service[Any]:
-    spec = SERVICES[name]
-    mod = importlib.import_module(spec.module)
-    ap = common_parser(f"replay-{name}")
-    if spec.extra_args:
-        getattr(mod, spec.extra_args)(ap)
-    args = ap.parse_args(argv)
-    step, state = getattr(mod, spec.build)(ServiceContext(args))
-    return Service(name=name, inputs=list(spec.inputs), step=step, state=state)
+    shell = registry.shell(name)
+    args = shell.parser(f"replay-{name}").parse_args(argv)
+    step, state = shell.build(ServiceContext(args))
+    # Strict: a core that raises on replay is a failed check, not a logged error to compare.
+    return Service(name=name, inputs=list(shell.inputs), step=step, state=state, strict=True)
 
 
 def check_service(
@@ -211,7 +180,7 @@ def check_recording(rec: Recording, out: Any = sys.stdout, exact: bool = False, 
         for name in SERVICES:
             if name not in services:
                 continue
-            if BRIDGE in services and LIVE_VEHICLE_TOPICS & set(SERVICES[name].inputs):
+            if BRIDGE in services and LIVE_VEHICLE_TOPICS & set(registry.shell(name).inputs):
                 print(f"{uav}/{name:<9} skipped: fed by a live vehicle through the MAVLink bridge", file=out)
                 continue
             n, diff = check_service(rec, name, services[name], uav, tol)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -32,6 +31,7 @@ from harpia.schemas.geo import resolve_map
 from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import Bus, Envelope
 from harpia.services.mesh.shell import common_parser, open_bus
+from harpia.services.mesh.signals import StopOnSignal
 
 FLUSH_PERIOD_S = 0.2  # wall clock: bounds what a kill -9 can lose, not part of any payload
 SERVICE = "recorder"
@@ -179,16 +179,6 @@ def build_metadata(args: argparse.Namespace) -> tuple[dict[str, dict[str, str]],
     return meta, fmap.geojson
 
 
-class _Stop:
-    def __init__(self) -> None:
-        self.set = False
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            signal.signal(sig, self._on)
-
-    def _on(self, signum: int, frame: object) -> None:
-        self.set = True
-
-
 COUNTS_KEY = "harpia/{uav}/@recorder/counts"
 
 
@@ -217,14 +207,16 @@ def record(bus: Bus, rec: Recorder, uav: str, max_seconds: float = float("inf"))
     for t in reg.TOPICS:
         if t.recorded:
             bus.subscribe(t, uav)  # one ordered wildcard subscriber, filtered by key
-    stop = _Stop()
+    # Not restored after the loop: a second signal while the file is being finished must not
+    # cut it short.
+    stop = StopOnSignal()
     counts_q = _declare_counts(bus, rec, uav)
     bus.declare_token(f"{uav}/{SERVICE}")
     inbox = getattr(bus, "inbox", None)  # ZenohBus's queue: its depth shows how far behind we run
     st = rec.stats
     deadline = time.monotonic() + max_seconds
     next_flush = time.monotonic() + FLUSH_PERIOD_S
-    while not stop.set:
+    while not stop.is_set():
         now = time.monotonic()
         if now >= deadline:
             break

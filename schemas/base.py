@@ -8,7 +8,7 @@ strings or lists, so that payloads never hold JSON `null` (Foxglove's JSON Schem
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -19,6 +19,8 @@ Health = Annotated[float, msgspec.Meta(gt=0.0, le=1.0)]
 NonNeg = Annotated[float, msgspec.Meta(ge=0.0)]
 Name = Annotated[str, msgspec.Meta(min_length=1, max_length=128)]
 UavId = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-]{1,64}$")]
+# The task planners a mission or a problem may ask for; command-line choices derive from it.
+EngineName = Literal["fast", "tamer", "kairos", "auto"]
 
 
 class Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=False):

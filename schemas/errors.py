@@ -2,6 +2,7 @@
 
 HarpiaError
  ├── InputError   bad input from a user or a file: exit status 2, one line naming the fault
+ │    └── DecodeFailure  a message that does not decode to its topic's type (services/mesh/bus.py)
  ├── NoSolution   a well-formed question without an answer (no route, infeasible mission): exit 3
  └── MeshError    the mesh could not be reached or a peer did not answer in time: exit 4
 """

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-from harpia.schemas.base import Health, Message, Name, NonNeg
+from harpia.schemas.base import EngineName, Health, Message, Name, NonNeg
 
 GoalAction = Literal["take_image", "pulverize"]
 
@@ -61,7 +61,7 @@ class MissionStart(Message, frozen=True, kw_only=True, tag="mission_start"):
 
     mission: MissionSpec
     assumed_health: Health = 1.0
-    engine: Literal["fast", "tamer", "kairos", "auto"] = "auto"
+    engine: EngineName = "auto"
 
 
 GoalRequest = GoalAdd | GoalRemove | MissionStart

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import msgspec
-from harpia.schemas.base import Health, Lat, Lon, Message, Name, NonNeg, Pct
+from harpia.schemas.base import EngineName, Health, Lat, Lon, Message, Name, NonNeg, Pct
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.goals import Goal, MissionSpec
 
@@ -50,7 +50,7 @@ class PlanningProblem(Message, frozen=True, kw_only=True, tag="problem"):
     distances: list[Distance] = []
     coverage: list[RegionCost] = []
     reason: str = "initial"  # why this problem: initial, fault, goals_changed, ...
-    engine: Literal["fast", "tamer", "kairos", "auto"] = "auto"
+    engine: EngineName = "auto"
     previous_plan_id: str = ""
     # The map's bases (recharge/refill/clean); empty = every name in distances that has no
     # RegionCost and is not "here".

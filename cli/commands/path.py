@@ -14,16 +14,18 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, get_args
 
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError, NoSolution
 from harpia.schemas.geo import FarmMap, resolve_map
+from harpia.schemas.paths import PlannerName
 from harpia.schemas.routing.collision import collision_model
 from harpia.schemas.routing.route import XY, NoRoute
 from harpia.services.mesh.argparsing import ArgParser, guarded, parse_lonlat, print_json
 from harpia.services.paths.core import plan_route
 from harpia.services.paths.coverage import coverage
+from harpia.services.paths.selector_file import load_selector
 
 
 def parser(prog: str) -> ArgParser:
@@ -31,7 +33,7 @@ def parser(prog: str) -> ArgParser:
     ap.add_argument("--map", required=True, help="map file or shipped map name (farm, campus, campus_field)")
     ap.add_argument("--from", dest="origin", help="origin: a base or region name, or lon,lat")
     ap.add_argument("--to", dest="dest", help="destination: a base or region name, or lon,lat")
-    ap.add_argument("--planner", default="auto", choices=["visgraph", "rrt", "hga", "pfp", "auto"])
+    ap.add_argument("--planner", default="auto", choices=get_args(PlannerName))
     ap.add_argument("--seed", type=int, default=0, help="seed of the planner's random choices")
     ap.add_argument("--battery", type=float, default=100.0, help="battery %% (a feature of the auto selector)")
     ap.add_argument("--margin", type=float, default=10.0, help="safety margin around no-fly zones (m)")
@@ -71,7 +73,7 @@ def _run(args: Any) -> int:
             raise InputError("--from and --to are both required (or --coverage REGION)")
         o = locate(fmap, args.origin, "--from")
         d = locate(fmap, args.dest, "--to")
-        r = plan_route(cm, o, d, args.planner, args.battery, args.seed)
+        r = plan_route(cm, o, d, args.planner, args.battery, args.seed, load_selector())
         label = f"{args.origin} -> {args.dest}"
     wall = time.perf_counter() - t0
     if isinstance(r, NoRoute):

@@ -24,8 +24,9 @@ from harpia.schemas.missionfile import load_mission
 from harpia.schemas.planning import Plan, PlanningProblem
 from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.outpaths import atomic_path, check_outputs, make_out_dir
-from harpia.services.planning.portfolio import ENGINES, solve
+from harpia.services.planning.portfolio import ENGINES
 from harpia.services.planning.problem import problem_from_mission
+from harpia.services.planning.runtime import solve
 
 
 def parser(prog: str) -> ArgParser:

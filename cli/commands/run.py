@@ -4,7 +4,7 @@ Everything is validated before anything starts (bad input: exit 2, one line). Th
 real processes through the launcher, on a free loopback port; this command is a client of it:
 it submits the mission to the goal manager, prints progress on stderr, waits for the mission
 manager's summary, stops every process (the recorder finishes its MCAP file) and prints the
-summary (`--json`: one JSON object, DESIGN.md §4). Exit 0 completed, 3 infeasible, 1 aborted.
+summary (`--json`: one JSON object, DESIGN.md §4). Exit status: EXIT_STATUS below.
 """
 
 from __future__ import annotations
@@ -13,33 +13,39 @@ import argparse
 import glob
 import json
 import os
-import socket
 import sys
 import time
 from collections.abc import Callable
 from importlib import resources
-from typing import Any
+from typing import Any, get_args
 
 import msgspec
 from harpia.commands import run_mavlink as mavlink_run
+from harpia.deploy import registry
+from harpia.schemas.base import EngineName
 from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.goals import GoalAck, MissionSpec, MissionStart
 from harpia.schemas.mission import MissionStatus, MissionSummary
 from harpia.schemas.missionfile import load_mission, parse_mission
+from harpia.schemas.paths import PlannerName
 from harpia.schemas.topics import topic
 from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.outpaths import check_outputs, make_out_dir, os_error, writing_below
+from harpia.services.mesh.ports import free_port
 
 DEMO_MISSION = "demo_mission.json"
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+# The mission summary's status -> the exit status (anything else: 1).
+EXIT_BY_STATUS = {"completed": 0, "aborted": 1, "infeasible": 3}
+EXIT_STATUS = (
+    "exit status: 0 the mission completed; 1 it aborted, also when it landed with only part of its "
+    "goals achieved (the summary's reason says why); 2 bad input (one line naming the fault); "
+    "3 infeasible (no plan achieves the goals); 4 the mesh did not answer (no summary within --timeout)"
+)
+# The service the MAVLink bridge stands in for (the registry's alternative to it).
+VEHICLE = "vehicle"
 
 
 def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
@@ -51,14 +57,14 @@ def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
     ap.add_argument("--health", type=float, default=1.0 if not demo else 0.7, help="real battery health in (0, 1]")
     ap.add_argument("--assumed-health", type=float, default=1.0, help="health planning assumes at take-off")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--engine", choices=["fast", "tamer", "kairos", "auto"], default="auto")
+    ap.add_argument("--engine", choices=get_args(EngineName), default="auto")
     ap.add_argument("--faults", default=None, help="fault scenario for the simulator (TOML/JSON)")
     ap.add_argument("--wind-mean", type=float, default=0.0, help="mean wind speed (m/s)")
     ap.add_argument("--wind-dir", type=float, default=0.0, help="wind direction (deg, from north)")
     ap.add_argument("--wind-gust", type=float, default=0.0, help="gust strength (m/s)")
     ap.add_argument(
         "--path-planner",
-        choices=["auto", "visgraph", "rrt", "hga", "pfp"],
+        choices=get_args(PlannerName),
         default="auto",
         help="planner for every route (auto: the KNN selector)",
     )
@@ -80,7 +86,7 @@ def add_run_args(ap: argparse.ArgumentParser, demo: bool) -> None:
 def main(argv: list[str], prog: str) -> int:
     cmd = argv[0] if argv else "run"
     demo = cmd == "demo"
-    ap = ArgParser(prog=f"{prog} {cmd}", description=__doc__.splitlines()[0])
+    ap = ArgParser(prog=f"{prog} {cmd}", description=__doc__.splitlines()[0], epilog=EXIT_STATUS)
     add_run_args(ap, demo)
     args = ap.parse_args(argv[1:])
 
@@ -133,23 +139,17 @@ def _services(args: argparse.Namespace, spec: MissionSpec, link: str = "") -> li
             "--wind-gust",
             str(args.wind_gust),
         ]
-    vehicle = (
-        ServiceSpec(
-            name="vehicle", module="harpia.services.vehicle.bridge", args=mavlink_run.bridge_args(link, spec.start)
-        )
-        if link
-        else ServiceSpec(name="vehicle", module="harpia.services.vehicle.service", args=vehicle_args)
-    )
-    return [
-        vehicle,
-        ServiceSpec(name="paths", module="harpia.services.paths.service"),
-        ServiceSpec(name="planning", module="harpia.services.planning.service"),
-        ServiceSpec(name="fault", module="harpia.services.fault.service"),
-        ServiceSpec(name="goals", module="harpia.services.goals.service"),
-        ServiceSpec(
-            name="mission", module="harpia.services.mission.service", args=["--path-planner", args.path_planner]
-        ),
-    ]
+    own_args = {"vehicle": vehicle_args, "mission": ["--path-planner", args.path_planner]}
+    out: list[ServiceSpec] = []
+    for d in registry.services():
+        if d.name == registry.RECORDER:
+            continue
+        if link and d.name == VEHICLE:
+            bridge = registry.alternative(VEHICLE)
+            out.append(ServiceSpec(name=d.name, module=bridge.module, args=mavlink_run.bridge_args(link, spec.start)))
+        else:
+            out.append(ServiceSpec(name=d.name, module=d.module, args=own_args.get(d.name, [])))
+    return out
 
 
 def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], None] | None = None) -> dict[str, Any]:
@@ -166,7 +166,7 @@ def execute(args: argparse.Namespace, demo: bool, on_started: Callable[[Any], No
             raise os_error("--out", args.out, e) from None
     if args.secure and not args.endpoint:
         raise InputError("--secure: give the --endpoint the configs were generated for (tls/HOST:PORT)")
-    endpoint = args.endpoint or f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = args.endpoint or f"tcp/127.0.0.1:{free_port()}"
     log_dir = os.path.join(args.out, "logs", spec.name)
     with writing_below("--out", args.out):  # the services' logs go below --out too
         if not mavlink_run.wanted(args):
@@ -199,12 +199,15 @@ def _fly(
     # The recorder keeps every service's command line, so that `harpia replay --check` can
     # rebuild each core exactly as it ran.
     # (A bridge is listed as `bridge`: its inputs are an autopilot's, not replayable.)
-    argvs = {
-        ("bridge" if link and sv.name == "vehicle" else sv.name): Launcher(cfg).command(sv)[3:] for sv in cfg.services
-    }
+    bridge = registry.alternative(VEHICLE).name
+    argvs = {(bridge if link and sv.name == VEHICLE else sv.name): Launcher(cfg).command(sv)[3:] for sv in cfg.services}
     rec_args = ["--out", mcap, "--mission", mission_path, "--meta", "services=" + json.dumps(argvs)]
     cfg = msgspec.structs.replace(
-        cfg, services=[ServiceSpec(name="recorder", module="harpia.replay.recorder", args=rec_args), *cfg.services]
+        cfg,
+        services=[
+            ServiceSpec(name=registry.RECORDER, module=registry.get(registry.RECORDER).module, args=rec_args),
+            *cfg.services,
+        ],
     )
     say: Callable[[str], None] = (lambda _m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     t0 = time.monotonic()
@@ -246,7 +249,7 @@ def run(args: argparse.Namespace, demo: bool) -> int:
         print_json(out)
     else:
         _print_summary(out)
-    return {"completed": 0, "infeasible": 3}.get(str(out["status"]), 1)
+    return EXIT_BY_STATUS.get(str(out["status"]), 1)
 
 
 def _operator_bus(args: argparse.Namespace, endpoint: str) -> Any:

@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import socket
 import subprocess
 import sys
 from collections.abc import Iterator
 
 from harpia.schemas.errors import InputError
+from harpia.services.mesh.ports import free_udp_port
 
 STOP_GRACE_S = 3.0
 
@@ -50,12 +50,6 @@ def validate(args: argparse.Namespace) -> None:
         raise InputError(f"--speedup {args.speedup}: must be in [1, 500]")
     if args.secure:
         raise InputError("--vehicle mavlink: not with --secure (the bridge's link is MAVLink, not the mesh)")
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def bridge_args(link: str, start: str) -> list[str]:

@@ -8,7 +8,6 @@ e.g. `harpia sim --map farm --mavlink udpout:127.0.0.1:14550` (the port ground s
 
 from __future__ import annotations
 
-import signal
 import sys
 from collections.abc import Sequence
 
@@ -16,18 +15,11 @@ from harpia.schemas.drone import load_profile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
 from harpia.services.mesh.argparsing import ArgParser, guarded
-from harpia.services.vehicle.faults import load_scenario, schedule
-from harpia.services.vehicle.service import add_vehicle_args, wind_from_args
-
-
-class _Stop:
-    def __init__(self) -> None:
-        self.set = False
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            signal.signal(sig, self._on)
-
-    def _on(self, signum: int, frame: object) -> None:
-        self.set = True
+from harpia.services.mesh.signals import StopOnSignal
+from harpia.services.vehicle.fault_file import load_scenario
+from harpia.services.vehicle.faults import schedule
+from harpia.services.vehicle.service import add_arguments as add_vehicle_arguments
+from harpia.services.vehicle.service import wind_from_args
 
 
 def _log(level: str, text: str) -> None:
@@ -47,7 +39,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
     ap.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
     ap.add_argument("--stream-hz", type=float, default=10.0, help="telemetry stream rate (wall clock)")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="stop after this wall time")
-    add_vehicle_args(ap)
+    add_vehicle_arguments(ap)  # the same vehicle options as the mesh's vehicle service
     args = ap.parse_args(list(argv) if argv is not None else None)
 
     def body() -> int:
@@ -76,7 +68,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
         )
         sim.link_timeout_ticks = round(args.link_timeout * TICKS_PER_S)
         conn = open_link(args.mavlink, args.sysid, 1, key, _log)
-        stop = _Stop()
+        stop = StopOnSignal()
         _log(
             "info",
             f"vehicle {args.sysid} at {start} on {fmap.name!r}, MAVLink 2 on {args.mavlink}"

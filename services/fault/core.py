@@ -22,11 +22,9 @@ new plan is made with the estimated rate, so its expectations match what is obse
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-import msgspec
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.telemetry import Telemetry
@@ -41,8 +39,8 @@ from harpia.services.fault.estimator import (
 )
 from harpia.services.fault.network import FLYING, Answer, NetParams, PlanNetwork, consumption, ratio_prior
 from harpia.services.fault.table2 import table2
+from harpia.services.mesh.runner import Out, StepFn
 
-Out = list[tuple[str, msgspec.Struct]]
 Kind = Literal["continue", "replan", "return"]
 
 
@@ -87,10 +85,7 @@ class FaultState:
     started: Started | None = None
 
 
-StepFn = Callable[[FaultState, str, Any, float], tuple[FaultState, Out]]
-
-
-def make_core(params: FaultParams | None = None) -> tuple[StepFn, FaultState]:
+def make_core(params: FaultParams | None = None) -> tuple[StepFn[FaultState], FaultState]:
     p = params or FaultParams()
     p.estimator.validate()
     return step, FaultState(params=p, est=est_mod.initial(p.estimator))

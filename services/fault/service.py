@@ -11,12 +11,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import msgspec
-from harpia.services.fault.core import FaultParams, FaultState, Out, make_core
+from harpia.services.fault.core import FaultParams, FaultState, make_core
 from harpia.services.fault.estimator import EstimatorParams
-from harpia.services.mesh.runner import StepFn
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.runner import Out, StepFn
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
-INPUTS = ["vehicle/telemetry", "fault/query"]
+INPUTS = ("vehicle/telemetry", "fault/query")
 
 
 def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
@@ -38,8 +38,11 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     return timed, state
 
 
+SHELL = ShellDef(name="fault", inputs=INPUTS, build=build)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    return int(serve(name="fault", inputs=INPUTS, build=build, argv=argv))
+    return serve(SHELL, argv)
 
 
 if __name__ == "__main__":

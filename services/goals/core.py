@@ -4,11 +4,14 @@ On a MissionStart it validates the mission against the map and the drone, asks p
 the route-length table once, and publishes the initial planning problem. While the mission
 flies it validates goal additions and removals and forwards the accepted ones to the mission
 manager, which applies them at the next action boundary (and replans from the current state).
+
+The state is frozen: `step` returns a new one, so a step that raises leaves the runner holding
+the state as it was before the message.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any
 
 import msgspec
@@ -20,17 +23,16 @@ from harpia.schemas.mission import LogMessage, MissionSummary
 from harpia.schemas.missionfile import check_goal, check_mission
 from harpia.schemas.paths import DistanceReply, DistanceRequest
 from harpia.schemas.planning import DroneState, PlanningProblem
+from harpia.services.mesh.runner import LogLevel, Out
 
-Out = list[tuple[str, msgspec.Struct]]
 
-
-@dataclass
+@dataclass(frozen=True)
 class GoalsState:
     fmap: FarmMap
     profile: DroneProfile
     spec: MissionSpec | None = None
     start: MissionStart | None = None
-    goals: list[Goal] = field(default_factory=list)
+    goals: tuple[Goal, ...] = ()
     expect_req: int = -1
     requests: int = 0
     finished: bool = False
@@ -40,11 +42,11 @@ def make_core(fmap: FarmMap, profile: DroneProfile) -> tuple[Any, GoalsState]:
     return step, GoalsState(fmap=fmap, profile=profile)
 
 
-def _log(level: str, text: str) -> tuple[str, msgspec.Struct]:
-    return ("log", LogMessage(level=level, service="goals", text=text))  # type: ignore[arg-type]
+def _log(level: LogLevel, text: str) -> tuple[str, msgspec.Struct]:
+    return ("log", LogMessage(level=level, service="goals", text=text))
 
 
-def _ack(ok: bool, reason: str, goals: list[Goal]) -> tuple[str, msgspec.Struct]:
+def _ack(ok: bool, reason: str, goals: tuple[Goal, ...]) -> tuple[str, msgspec.Struct]:
     return ("goals/accepted", GoalAck(accepted=ok, reason=reason, goals=list(goals)))
 
 
@@ -76,48 +78,51 @@ def step(s: GoalsState, topic: str, msg: Any, now: float) -> tuple[GoalsState, O
         try:
             spec = check_mission(msg.mission, s.fmap, s.profile, f"mission {msg.mission.name!r}")
         except InputError as e:
-            out.append(_ack(False, str(e), []))
+            out.append(_ack(False, str(e), ()))
             return s, out
-        s.spec, s.start, s.goals = spec, msg, list(spec.goals)
-        s.requests += 1
-        s.expect_req = s.requests
+        n = s.requests + 1
+        s = replace(s, spec=spec, start=msg, goals=tuple(spec.goals), requests=n, expect_req=n)
         out.append(("paths/request", DistanceRequest(req_id=s.expect_req)))
         out.append(_log("info", f"mission {spec.name!r} accepted: {len(spec.goals)} goals; asking for route lengths"))
     elif isinstance(msg, DistanceReply) and msg.req_id == s.expect_req and s.spec and s.start:
-        s.expect_req = -1
+        spec, start = s.spec, s.start
+        s = replace(s, expect_req=-1)
         if not msg.ok:
             out.append(_ack(False, f"route lengths unavailable: {msg.reason}", s.goals))
             return s, out
-        out.append(("planning/problem", initial_problem(s, s.start, s.spec, msg)))
+        out.append(("planning/problem", initial_problem(s, start, spec, msg)))
         out.append(_ack(True, "mission started", s.goals))
     elif isinstance(msg, GoalAdd | GoalRemove):
-        out.extend(_change(s, msg))
+        s, changed = _change(s, msg)
+        out.extend(changed)
     elif isinstance(msg, MissionSummary) and not s.finished:
-        s.finished = True
+        s = replace(s, finished=True)
         out.append(
             _log("info", f"mission outcome: {msg.status}, {msg.goals_achieved}/{msg.goals_total} goals {msg.reason}")
         )
     return s, out
 
 
-def _change(s: GoalsState, m: GoalAdd | GoalRemove) -> Out:
+def _change(s: GoalsState, m: GoalAdd | GoalRemove) -> tuple[GoalsState, Out]:
     if s.spec is None or s.finished:
-        return [_ack(False, "no mission is flying", s.goals)]
+        return s, [_ack(False, "no mission is flying", s.goals)]
     try:
         g = check_goal(m.goal, s.fmap, s.profile, "goal")
     except InputError as e:
-        return [_ack(False, str(e), s.goals)]
+        return s, [_ack(False, str(e), s.goals)]
     if isinstance(m, GoalAdd):
         if g in s.goals:
-            return [_ack(False, f"goal {g.action} {g.region} is already in the mission", s.goals)]
-        s.goals.append(g)
+            return s, [_ack(False, f"goal {g.action} {g.region} is already in the mission", s.goals)]
+        goals = (*s.goals, g)
         fwd: msgspec.Struct = GoalAdd(goal=g)
     else:
         if g not in s.goals:
-            return [_ack(False, f"goal {g.action} {g.region} is not in the mission", s.goals)]
-        s.goals.remove(g)
+            return s, [_ack(False, f"goal {g.action} {g.region} is not in the mission", s.goals)]
+        i = s.goals.index(g)  # the first occurrence, as list.remove did
+        goals = s.goals[:i] + s.goals[i + 1 :]
         fwd = GoalRemove(goal=g)
-    return [
+    s = replace(s, goals=goals)
+    return s, [
         ("goals/accepted", fwd),
         _ack(True, f"{'added' if isinstance(m, GoalAdd) else 'removed'} {g.action} {g.region}", s.goals),
     ]

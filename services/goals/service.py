@@ -5,17 +5,20 @@ from __future__ import annotations
 from typing import Any
 
 from harpia.services.goals.core import make_core
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
-INPUTS = ["goals/request", "paths/reply", "mission/status"]
+INPUTS = ("goals/request", "paths/reply", "mission/status")
 
 
 def build(ctx: ServiceContext) -> tuple[Any, Any]:
     return make_core(ctx.fmap, ctx.profile)
 
 
+SHELL = ShellDef(name="goals", inputs=INPUTS, build=build)
+
+
 def main(argv: list[str] | None = None) -> int:
-    return serve("goals", INPUTS, build, argv)
+    return serve(SHELL, argv)
 
 
 if __name__ == "__main__":

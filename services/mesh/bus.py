@@ -14,6 +14,7 @@ from typing import Any, Protocol
 
 import msgspec
 from harpia.schemas import topics as reg
+from harpia.schemas.errors import InputError
 from harpia.schemas.topics import Topic
 
 
@@ -44,8 +45,11 @@ class Bus(Protocol):
     def close(self) -> None: ...
 
 
-class DecodeFailure(Exception):
-    """A payload that does not decode to its topic's type; the message names key and path."""
+class DecodeFailure(InputError):
+    """A payload that does not decode to its topic's type; the message names key and path.
+
+    Bad input like any other (exit 2 where it reaches a command), from a peer or a recording
+    rather than the user; a service's loop catches it first, counts the message and drops it."""
 
 
 # key -> (topic, its decoder). Every received message is decoded here: splitting its key and

@@ -4,28 +4,33 @@ A core is `step(state, topic_name, message, now) -> (state, [(topic_name, messag
 The runner decodes each envelope (a malformed message is logged, counted and dropped: the
 service goes on), advances the simulated clock from the message's `t`, calls the core and
 publishes what it returns. SIGTERM/SIGINT end the loop and close the session.
+
+A core returns a new state and leaves the one it was given as it was, so when a step raises the
+runner keeps the previous state whole: it logs the exception with the message that caused it and
+serves the next one. In strict mode (the replay check, tests) the exception propagates instead.
 """
 
 from __future__ import annotations
 
-import contextlib
-import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 import msgspec
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.topics import BY_NAME, topic
 from harpia.services.mesh.bus import Bus, DecodeFailure, Envelope, decode_envelope
 from harpia.services.mesh.clock import SimClock
+from harpia.services.mesh.signals import StopOnSignal
 
 S = TypeVar("S")
 Out = list[tuple[str, msgspec.Struct]]
 StepFn = Callable[[S, str, Any, float], tuple[S, Out]]
+# The values of LogMessage.level (schemas/mission.py).
+LogLevel = Literal["debug", "info", "warning", "error"]
 
 
 @dataclass
@@ -45,6 +50,9 @@ class Service(Generic[S]):
     stats: Stats = field(default_factory=Stats)
     clock: SimClock = field(default_factory=SimClock)
     seq: dict[str, int] = field(default_factory=dict)
+    # A core's exception propagates instead of being logged: the replay check must not report a
+    # replay as identical when a core failed on the way, and a test wants the traceback.
+    strict: bool = False
 
     def stamp(self, topic_name: str, msg: msgspec.Struct, uav: str) -> msgspec.Struct:
         """Fill seq (per topic) and, when left at 0, t (the clock) and uav."""
@@ -55,19 +63,25 @@ class Service(Generic[S]):
             return msgspec.structs.replace(msg, seq=n, uav=uav, src=self.name, t=self.clock.now())
         return msgspec.structs.replace(msg, seq=n, uav=uav, src=self.name)
 
-    def log(self, bus: Bus, level: str, text: str) -> None:
-        msg = self.stamp("log", LogMessage(level=level, service=self.name, text=text), bus.uav)  # type: ignore[arg-type]
+    def log(self, bus: Bus, level: LogLevel, text: str) -> None:
+        msg = self.stamp("log", LogMessage(level=level, service=self.name, text=text), bus.uav)
         bus.publish(topic("log"), msg)
         print(f"[{self.name}] {level}: {text}", file=sys.stderr, flush=True)
 
     def handle(self, bus: Bus, topic_name: str, msg: Any) -> None:
         self.clock.advance_to(float(getattr(msg, "t", 0.0)))
         try:
-            self.state, out = self.step(self.state, topic_name, msg, self.clock.now())
-        except Exception as e:  # a core bug must not take the mesh down: log it and go on
+            state, out = self.step(self.state, topic_name, msg, self.clock.now())
+        except Exception as e:
+            if self.strict:
+                raise
+            # A core bug must not take the mesh down. A core leaves the state it is given as it
+            # was (the contract above), so keeping that state drops this one message, nothing else.
             self.stats.errors += 1
-            self.log(bus, "error", f"{topic_name}: {type(e).__name__}: {e}")
+            what = f"{topic_name} seq {getattr(msg, 'seq', -1)} ({type(msg).__name__})"
+            self.log(bus, "error", f"{what}: {type(e).__name__}: {e}; message dropped, state kept")
             return
+        self.state = state
         self.emit(bus, out)
 
     def emit(self, bus: Bus, out: Iterable[tuple[str, msgspec.Struct]]) -> None:
@@ -88,13 +102,13 @@ class Service(Generic[S]):
         catch-up); it may return a predicate of envelopes to skip as already processed."""
         for name in self.inputs:
             bus.subscribe(BY_NAME[name])
-        flag = _StopFlag()
+        flag = StopOnSignal()
         skip = prepare() if prepare is not None else None
         try:
             bus.declare_token(f"{bus.uav}/{self.name}")
             deadline = time.monotonic() + max_seconds
             forever = max_seconds == float("inf")  # services: no deadline, no clock read per message
-            while not flag.set and not (stop is not None and stop.is_set()):
+            while not flag.is_set() and not (stop is not None and stop.is_set()):
                 if forever:
                     wait = 0.1
                 else:
@@ -124,24 +138,3 @@ class Service(Generic[S]):
             self.log(bus, "warning", f"malformed message dropped ({self.stats.malformed} so far): {e}")
             return
         self.handle(bus, t.name, msg)
-
-
-class _StopFlag:
-    """Turns SIGTERM/SIGINT into a flag the loop polls, so the shell closes its session."""
-
-    def __init__(self) -> None:
-        self.set = False
-        self._previous: dict[int, Any] = {}
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            # Not the main thread (tests) raises ValueError: `stop` or the deadline ends the loop.
-            with contextlib.suppress(ValueError):
-                self._previous[sig] = signal.signal(sig, self._on)
-
-    def _on(self, signum: int, frame: object) -> None:
-        self.set = True
-
-    def restore(self) -> None:
-        # Give the host its handlers back (pytest's SIGINT, an embedding launcher's SIGTERM).
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous.clear()

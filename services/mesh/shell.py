@@ -3,6 +3,8 @@
 `python -m harpia.services.<name>.service --uav U --endpoint E --map M [--drone P] [--health H]
 [--seed N]`: the launcher passes the same options to every service. A shell builds its core from
 these options and hands it to `serve`, which opens the Zenoh session, runs the loop and closes.
+Each shell module declares itself once as `SHELL = ShellDef(...)` and its `main` is
+`serve(SHELL, argv)`.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, NoReturn
 
 from harpia.schemas.drone import DroneProfile, load_profile
@@ -69,18 +72,34 @@ class ServiceContext:
         self.seed: int = args.seed
 
 
+BuildFn = Callable[[ServiceContext], tuple[StepFn[Any], Any]]
+
+
+@dataclass(frozen=True)
+class ShellDef:
+    """A service's shell, declared once as its module's `SHELL`: the launcher starts the module,
+    `serve` runs it, and `harpia replay --check` rebuilds its core from the same declaration
+    (deploy/registry.py finds every one), so the inputs and options cannot drift apart."""
+
+    name: str
+    inputs: tuple[str, ...]
+    build: BuildFn  # the core, built from the parsed options: (step, initial state)
+    add_arguments: Callable[[ArgParser], None] | None = None  # options beyond common_parser's
+
+    def parser(self, prog: str | None = None) -> ArgParser:
+        ap = common_parser(prog or f"harpia-{self.name}")
+        if self.add_arguments is not None:
+            self.add_arguments(ap)
+        return ap
+
+
 def serve(
-    name: str,
-    inputs: Sequence[str],
-    build: Callable[[ServiceContext], tuple[StepFn[Any], Any]],
+    shell: ShellDef,
     argv: Sequence[str] | None = None,
-    extra_args: Callable[[ArgParser], None] | None = None,
     idle: Callable[[Service[Any], ZenohBus], None] | None = None,
 ) -> int:
-    ap = common_parser(f"harpia-{name}")
-    if extra_args is not None:
-        extra_args(ap)
-    args = ap.parse_args(argv)
+    name, inputs, build = shell.name, shell.inputs, shell.build
+    args = shell.parser().parse_args(argv)
     try:
         ctx = ServiceContext(args)
         step, state = build(ctx)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, get_args
 
+from harpia.schemas.paths import PlannerName
 from harpia.services.mesh.argparsing import ArgParser
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.mission.core import make_core
 
-INPUTS = [
+INPUTS = (
     "planning/problem",
     "planning/plan",
     "fault/decision",
@@ -16,13 +17,13 @@ INPUTS = [
     "vehicle/telemetry",
     "vehicle/reply",
     "goals/accepted",
-]
+)
 
 
-def extra_args(ap: ArgParser) -> None:
+def add_arguments(ap: ArgParser) -> None:
     ap.add_argument(
         "--path-planner",
-        choices=["auto", "visgraph", "rrt", "hga", "pfp"],
+        choices=get_args(PlannerName),
         default="auto",
         help="planner asked for every route (auto: the KNN selector)",
     )
@@ -32,8 +33,11 @@ def build(ctx: ServiceContext) -> tuple[Any, Any]:
     return make_core(ctx.fmap, ctx.profile, ctx.args.path_planner)
 
 
+SHELL = ShellDef(name="mission", inputs=INPUTS, build=build, add_arguments=add_arguments)
+
+
 def main(argv: list[str] | None = None) -> int:
-    return serve("mission", INPUTS, build, argv, extra_args=extra_args)
+    return serve(SHELL, argv)
 
 
 if __name__ == "__main__":

@@ -1,14 +1,14 @@
 """The paths service core: route, coverage and distance-table requests in, replies out.
 
-Pure apart from the wall-clock figure in `wall_time_s` (excluded from replay comparison): the
-reply depends only on the map, the profile, and the request (its seed seeds the planner's RNG).
+The reply depends only on the map, the profile, the selector model it is given and the request
+(its seed seeds the planner's RNG). The wall-clock figure `wall_time_s` (excluded from replay
+comparison) is left at 0 here: the shell measures it around the step.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import msgspec
@@ -27,13 +27,15 @@ from harpia.schemas.paths import (
 )
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
+from harpia.services.mesh.runner import Out
 from harpia.services.paths import planners
 from harpia.services.paths.coverage import coverage
+from harpia.services.paths.selector import KnnModel
+from harpia.services.paths.selector import choose as choose_planner
 from harpia.services.paths.table import distance_table, distance_table_with
 
 REQUEST_TOPIC = "paths/request"
 REPLY_TOPIC = "paths/reply"
-Out = list[tuple[str, msgspec.Struct]]
 
 
 @dataclass(frozen=True)
@@ -42,14 +44,18 @@ class PathsState:
     profile: DroneProfile
     cmodel: CollisionModel
     seed: int
+    # None: no model trained, auto takes the visibility graph. Not compared: numpy inside.
+    selector: KnnModel | None = field(compare=False)
     answered: int = 0
 
 
-def plan_route(cmodel: CollisionModel, o: XY, d: XY, planner: str, battery_pct: float, seed: int) -> RouteResult:
+def plan_route(
+    cmodel: CollisionModel, o: XY, d: XY, planner: str, battery_pct: float, seed: int, selector: KnnModel | None
+) -> RouteResult:
     """One route with the named planner (`auto`: the selector's choice; if that planner finds
     nothing, the exact planner answers, and the result names it)."""
     rng = np.random.default_rng(seed)
-    name = planners.choose(cmodel, o, d, battery_pct) if planner == "auto" else planner
+    name = choose_planner(selector, cmodel, o, d, battery_pct) if planner == "auto" else planner
     r = planners.run(name, cmodel, o, d, rng)
     if planner == "auto" and isinstance(r, NoRoute) and name != "visgraph":
         r = planners.run("visgraph", cmodel, o, d, rng)
@@ -69,25 +75,20 @@ def _geo(
 
 
 def on_route(st: PathsState, req: RouteRequest) -> RouteReply:
-    t0 = time.perf_counter()
     o = st.fmap.to_local(req.origin.lon, req.origin.lat)
     d = st.fmap.to_local(req.dest.lon, req.dest.lat)
     try:
-        r = plan_route(st.cmodel, o, d, req.planner, req.battery_pct, req.seed)
+        r = plan_route(st.cmodel, o, d, req.planner, req.battery_pct, req.seed, st.selector)
     except InputError as e:
         return RouteReply(req_id=req.req_id, ok=False, planner=req.planner, reason=str(e))
-    wall = time.perf_counter() - t0
     if isinstance(r, NoRoute):
-        return RouteReply(
-            req_id=req.req_id, ok=False, planner=r.planner or req.planner, reason=r.reason, wall_time_s=wall
-        )
+        return RouteReply(req_id=req.req_id, ok=False, planner=r.planner or req.planner, reason=r.reason)
     return RouteReply(
         req_id=req.req_id,
         ok=True,
         planner=r.planner,
         waypoints=_geo(st.fmap, r.points, req.origin, req.dest),
         length_m=r.length_m,
-        wall_time_s=wall,
     )
 
 
@@ -109,7 +110,6 @@ def on_coverage(st: PathsState, req: CoverageRequest) -> CoverageReply:
 
 
 def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
-    t0 = time.perf_counter()
     known = set(st.fmap.names())
     unknown = [n for n in req.names if n not in known]
     if unknown:
@@ -123,9 +123,7 @@ def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
         keep = set(req.names) | set(extra)
         dists = [x for x in dists if x.a in keep and x.b in keep]
         costs = [c for c in costs if c.region in keep]
-    return DistanceReply(
-        req_id=req.req_id, ok=True, distances=dists, coverage=costs, wall_time_s=time.perf_counter() - t0
-    )
+    return DistanceReply(req_id=req.req_id, ok=True, distances=dists, coverage=costs)
 
 
 def step(st: PathsState, topic_name: str, msg: Any, now: float) -> tuple[PathsState, Out]:
@@ -144,14 +142,16 @@ def step(st: PathsState, topic_name: str, msg: Any, now: float) -> tuple[PathsSt
 
 
 def make_core(
-    fmap: FarmMap, profile: DroneProfile, seed: int = 0, margin_m: float = 10.0
+    fmap: FarmMap, profile: DroneProfile, seed: int = 0, margin_m: float = 10.0, *, selector: KnnModel | None
 ) -> tuple[Callable[[PathsState, str, Any, float], tuple[PathsState, Out]], PathsState]:
-    """The step function and its initial state; the collision model and graph are built here."""
+    """The step function and its initial state; the collision model and graph are built here.
+    selector: the parsed planner-selector model (selector_file.load_selector()), read by the
+    caller when it builds the core, never on a request."""
     cm = collision_model(fmap, margin_m)
     from harpia.schemas.routing.visgraph import graph_for
 
     graph_for(cm)  # build the graph before the first request, not during it
-    return step, PathsState(fmap=fmap, profile=profile, cmodel=cm, seed=seed)
+    return step, PathsState(fmap=fmap, profile=profile, cmodel=cm, seed=seed, selector=selector)
 
 
 __all__ = ["PathsState", "Route", "make_core", "plan_route", "step"]

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 from harpia.schemas.errors import InputError
+from harpia.schemas.paths import PlannerName
 from harpia.schemas.routing.collision import CollisionModel
 from harpia.schemas.routing.route import XY, RouteResult
 
@@ -22,7 +23,8 @@ MODULES = {
     "hga": "harpia.services.paths.hga",
     "pfp": "harpia.services.paths.pfp",
 }
-NAMES = ("visgraph", "rrt", "hga", "pfp")
+# The concrete planners: the schema's names but "auto" (the selector picks one of these).
+NAMES = tuple(n for n in get_args(PlannerName) if n != "auto")
 
 
 def available() -> list[str]:
@@ -46,16 +48,6 @@ def get(name: str) -> PlanFn:
         raise InputError(f"planner {name!r}: not available in this build") from None
     fn: PlanFn = m.plan
     return fn
-
-
-def choose(cmodel: CollisionModel, origin_xy: XY, dest_xy: XY, battery_pct: float) -> str:
-    """`auto`: the KNN selector's choice, or the visibility graph when no selector is shipped."""
-    try:
-        sel = importlib.import_module("harpia.services.paths.selector")
-    except ModuleNotFoundError:
-        return "visgraph"
-    choice: str = sel.choose(cmodel, origin_xy, dest_xy, battery_pct)
-    return choice
 
 
 def run(

@@ -6,21 +6,21 @@ The model is data: `selector.json` beside this module holds the scaler, the trai
 their labels (written by `python -m harpia.bench.selector_train`; no pickle). A query computes
 the features and a brute-force vote in numpy (the same rule as scikit-learn's
 KNeighborsClassifier with uniform weights: ties go to the first class in sorted order).
+
+This module only computes: the file is read by selector_file.py when a core is built, and the
+parsed model is handed to `choose`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 from harpia.schemas.routing.collision import CollisionModel
 from harpia.schemas.routing.raycast import FloatArray
 from harpia.schemas.routing.route import XY
 
-MODEL_FILE = "selector.json"
 FALLBACK = "visgraph"
 
 
@@ -70,22 +70,8 @@ def model_from_dict(doc: dict[str, object]) -> KnnModel:
     )
 
 
-_MODEL: list[KnnModel | None] = []
-
-
-def load() -> KnnModel | None:
-    """The shipped model (None when it has not been trained)."""
-    if not _MODEL:
-        try:
-            text = resources.files("harpia.services.paths").joinpath(MODEL_FILE).read_text()
-            _MODEL.append(model_from_dict(json.loads(text)))
-        except FileNotFoundError:
-            _MODEL.append(None)
-    return _MODEL[0]
-
-
-def choose(cmodel: CollisionModel, origin_xy: XY, dest_xy: XY, battery_pct: float) -> str:
-    m = load()
-    if m is None:
+def choose(model: KnnModel | None, cmodel: CollisionModel, origin_xy: XY, dest_xy: XY, battery_pct: float) -> str:
+    """`auto`: the model's choice, or the visibility graph when no model was trained."""
+    if model is None:
         return FALLBACK
-    return m.predict(features(cmodel, origin_xy, dest_xy, battery_pct))
+    return model.predict(features(cmodel, origin_xy, dest_xy, battery_pct))

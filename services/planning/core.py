@@ -2,7 +2,8 @@
 
 It remembers the previous plan's action sequence: a replan that yields the same sequence is
 published with same_as_previous=True (the mission manager stops after two of those instead of
-looping). Ids derive from problem_id; wall time enters only Plan.wall_plan_time_s.
+looping). Ids derive from problem_id. The engines are handed to make_core (engines.py); the
+wall-clock figure Plan.wall_plan_time_s is the shell's to measure around step (left at 0 here).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass, replace
 import msgspec
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
 from harpia.services.mesh.runner import Out, StepFn
+from harpia.services.planning.engines import Engines
 from harpia.services.planning.portfolio import solve
 
 
@@ -28,10 +30,10 @@ def signature(plan: Plan) -> tuple[tuple[str, tuple[str, ...]], ...]:
     return tuple((a.name, tuple(a.args)) for a in plan.actions)
 
 
-def step(state: PlanningState, topic_name: str, msg: object, now: float) -> tuple[PlanningState, Out]:
+def step(engines: Engines, state: PlanningState, topic_name: str, msg: object, now: float) -> tuple[PlanningState, Out]:
     if topic_name != "planning/problem" or not isinstance(msg, PlanningProblem):
         return state, []
-    reply = solve(msg, state.engine or msg.engine, state.time_cap_s)
+    reply = solve(msg, engines, state.engine or msg.engine, state.time_cap_s)
     if isinstance(reply, PlanFailure):
         out = msgspec.structs.replace(reply, uav=msg.uav, t=now)
         return replace(state, failures=state.failures + 1), [("planning/plan", out)]
@@ -40,6 +42,12 @@ def step(state: PlanningState, topic_name: str, msg: object, now: float) -> tupl
     return replace(state, previous=sig, plans=state.plans + 1), [("planning/plan", plan)]
 
 
-def make_core(time_cap_s: float = 30.0, engine: str = "") -> tuple[StepFn[PlanningState], PlanningState]:
+def make_core(
+    engines: Engines, time_cap_s: float = 30.0, engine: str = ""
+) -> tuple[StepFn[PlanningState], PlanningState]:
     """(step, initial state); engine forces one engine for every problem ("" = the problem's)."""
-    return step, PlanningState(time_cap_s=time_cap_s, engine=engine)
+
+    def bound(state: PlanningState, topic_name: str, msg: object, now: float) -> tuple[PlanningState, Out]:
+        return step(engines, state, topic_name, msg, now)
+
+    return bound, PlanningState(time_cap_s=time_cap_s, engine=engine)

@@ -44,73 +44,104 @@ class FastResult:
     bound_s: float  # a lower bound on the makespan of any plan in the macro space
 
 
-class S(NamedTuple):
+class SearchState(NamedTuple):
     """A search state (time is kept beside it, in the node)."""
 
-    loc: str
+    loc: str  # where the drone is: a base or a region
     landed: bool
-    battery: float
-    agent: str
-    loads: int
-    clean: bool
-    left: frozenset[int]
+    battery: float  # %
+    agent: str  # the agent in the tank ("" = none)
+    loads: int  # sprays of that agent left in the tank
+    clean: bool  # camera clean
+    left: frozenset[int]  # indices into Instance.tasks of the goals not achieved yet
 
 
-Op = tuple[str, ...]  # ("go_to", r) ("go_to_base", b) ("task", k) ("recharge",) ("refill", a) ("clean",)
-Succ = tuple[S, float, tuple[Op, ...]]
-_FlyInfo = tuple[float, float, int, frozenset[str], bool]  # fly s, its energy %, sprays, agents, images?
-_Prefix = tuple[tuple[Op, ...], S, float]  # base stop ops, the state after them, their duration
-# Per set of goals left: work s, (region, cheapest entry s), sprays, agents, images?, regions.
-LeftInfo = tuple[float, tuple[tuple[str, float], ...], int, frozenset[str], bool, frozenset[str]]
+class GoalsLeftInfo(NamedTuple):
+    """What the bound needs of a set of goals left, whatever the drone's state (built once per
+    set, Domain._left_info caches it)."""
+
+    work_s: float  # the goals' task time
+    entry: tuple[tuple[str, float], ...]  # per region left: (region, its cheapest way in, s)
+    n_sprays: int
+    agents: frozenset[str]  # the agents the sprays need
+    images: bool  # any take_image among them
+    regions: frozenset[str]
+
+
+# The tuples below are built or unpacked once per successor or more, so they stay plain tuples
+# (named by these aliases): building a NamedTuple is a Python-level call and unpacking one takes
+# the interpreter's slow path, together a few % of a search.
+
+# One primitive step: ("go_to", region) ("go_to_base", base) ("task", str(task index))
+# ("recharge",) ("refill", agent) ("clean",).
+Op = tuple[str, ...]
+# A primitive step applied: (the state after it, its duration s); None when not applicable.
+Transition = tuple[SearchState, float]
+# A macro from a state: (the state after it, its duration s, its ops).
+Successor = tuple[SearchState, float, tuple[Op, ...]]
+# A base stop before a goal: (its ops, the state after them, their duration s).
+_BaseStop = tuple[tuple[Op, ...], SearchState, float]
+# One way to be landed at a base: (the ops getting there, the state there, their duration s).
+_Head = tuple[tuple[Op, ...], SearchState, float]
+# The part of the bound that depends on neither battery nor tank (Domain._fly): (flight and work
+# s the goals left need at least, landing at the end included; the battery % that costs; sprays;
+# the agents they need; any take_image).
+_FlyBound = tuple[float, float, int, frozenset[str], bool]
+# Per task, what the fused go_to + task of Domain._tail reads: (region; battery % to leave it for
+# its nearest base, None if none is reachable; duration s; take_image?; agent).
+_TaskInfo = tuple[str, float | None, float, bool, str]
 
 
 @dataclass(order=True)
 class _Node:
+    """A search node, in A* terms: g is the time (s) from the start to its state, f = g + Domain.h
+    a lower bound on any plan through it; the heap orders nodes by (f, tie)."""
+
     f: float
-    tie: float
+    tie: float  # -g: on equal f, the deeper node first
     g: float = field(compare=False)
-    s: S = field(compare=False)
+    state: SearchState = field(compare=False)
     parent: _Node | None = field(compare=False, default=None)
-    ops: tuple[Op, ...] = field(compare=False, default=())
+    ops: tuple[Op, ...] = field(compare=False, default=())  # the macro from the parent's state
 
 
 class Domain:
-    """Primitive steps of the model on S: (new state, duration) or None when not applicable."""
+    """Primitive steps of the model on SearchState: (new state, duration) or None when not applicable."""
 
     def __init__(self, inst: Instance) -> None:
-        self.i = inst
-        self.v = inst.speed
-        self.rate = inst.discharge
-        self.climb = inst.climb_s
-        self.cap = inst.tank_capacity
+        self.inst = inst
+        self.speed_m_s = inst.speed
+        self.discharge_pct_s = inst.discharge
+        self.climb_s = inst.climb_s
+        self.tank_capacity = inst.tank_capacity
         self.tasks = inst.tasks
         regions = sorted({t.region for t in inst.tasks})
         names = sorted({*inst.bases, *regions, inst.start})
-        self.t: dict[tuple[str, str], float] = {}  # flight time at cruise, without climbs
+        self.flight_s: dict[tuple[str, str], float] = {}  # (from, to) -> flight time at cruise, without climbs
         for a in names:
             for b in names:
                 d = inst.d(a, b)
                 if d is not None:
-                    self.t[a, b] = d / self.v
+                    self.flight_s[a, b] = d / self.speed_m_s
         # Battery (%) a region costs to leave for its nearest base, landing included.
-        self.home: dict[str, float] = {}
+        self.home_pct: dict[str, float] = {}
         for r in names:
             bd = inst.base_distance(r)
             if bd is not None:
-                self.home[r] = self.rate * (bd / self.v + self.climb)
-        self.task_s = [inst.task_s(t) for t in inst.tasks]
-        ds = [self.t[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.t]
-        self.end_in = (min(ds) if ds else math.inf) + self.climb
+                self.home_pct[r] = self.discharge_pct_s * (bd / self.speed_m_s + self.climb_s)
+        self.task_s = [inst.task_s(t) for t in inst.tasks]  # per task, its duration
+        ds = [self.flight_s[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.flight_s]
+        # The cheapest way into mission.end from anywhere else, landing included.
+        self.end_entry_s = (min(ds) if ds else math.inf) + self.climb_s
         # Both caches live as long as one search (one Domain), bounded by the states' values
-        # (2^goals sets left; times locations x 2 for _fcache); they never change a value.
-        self._hcache: dict[frozenset[int], LeftInfo] = {}
-        self._fcache: dict[tuple[frozenset[int], str, bool], _FlyInfo] = {}
+        # (2^goals sets left; times locations x 2 for _fly_cache); they never change a value.
+        self._left_cache: dict[frozenset[int], GoalsLeftInfo] = {}
+        self._fly_cache: dict[tuple[frozenset[int], str, bool], _FlyBound] = {}
         # The thresholds of go_to and task, summed once (the same floats as summed in place).
         self._region_min = inst.region_margin + EPS
         self._reserve_min = inst.reserve + EPS
-        # Per task: region, battery to leave it for its nearest base, duration, image?, agent.
-        self._task_info = [
-            (t.region, self.home.get(t.region), self.task_s[k], t.kind == "take_image", t.agent)
+        self._task_info: list[_TaskInfo] = [
+            (t.region, self.home_pct.get(t.region), self.task_s[k], t.kind == "take_image", t.agent)
             for k, t in enumerate(inst.tasks)
         ]
         # Per task, the macro's last ops: (go_to, task) and (task,).
@@ -118,59 +149,61 @@ class Domain:
             ((("go_to", t.region), ("task", str(k))), (("task", str(k)),)) for k, t in enumerate(inst.tasks)
         ]
 
-    def go_to(self, s: S, r: str) -> tuple[S, float] | None:
-        tt = self.t.get((s.loc, r))
-        home = self.home.get(r)
-        if tt is None or home is None or s.loc == r:
+    def go_to(self, s: SearchState, r: str) -> Transition | None:
+        flight = self.flight_s.get((s.loc, r))
+        home = self.home_pct.get(r)
+        if flight is None or home is None or s.loc == r:
             return None
-        dur = tt + (self.climb if s.landed else 0.0)
-        after = s.battery - self.rate * dur
-        if after < self.i.region_margin + EPS or after - home < self.i.reserve + EPS:
+        dur = flight + (self.climb_s if s.landed else 0.0)
+        after = s.battery - self.discharge_pct_s * dur
+        if after < self.inst.region_margin + EPS or after - home < self.inst.reserve + EPS:
             return None
-        return S(r, False, after, s.agent, s.loads, s.clean, s.left), dur
+        return SearchState(r, False, after, s.agent, s.loads, s.clean, s.left), dur
 
-    def go_to_base(self, s: S, b: str) -> tuple[S, float] | None:
-        tt = self.t.get((s.loc, b))
-        if tt is None:
+    def go_to_base(self, s: SearchState, b: str) -> Transition | None:
+        flight = self.flight_s.get((s.loc, b))
+        if flight is None:
             return None
-        dur = tt + (self.climb if s.landed else 0.0) + self.climb
-        after = s.battery - self.rate * dur
-        if after < self.i.base_margin + EPS:
+        dur = flight + (self.climb_s if s.landed else 0.0) + self.climb_s
+        after = s.battery - self.discharge_pct_s * dur
+        if after < self.inst.base_margin + EPS:
             return None
-        return S(b, True, after, s.agent, s.loads, s.clean, s.left), dur
+        return SearchState(b, True, after, s.agent, s.loads, s.clean, s.left), dur
 
-    def task(self, s: S, k: int) -> tuple[S, float] | None:
+    def task(self, s: SearchState, k: int) -> Transition | None:
         t = self.tasks[k]
         if s.loc != t.region or s.landed:
             return None
         dur = self.task_s[k]
-        after = s.battery - self.rate * dur
-        if after < self.i.region_margin + EPS or after - self.home[t.region] < self.i.reserve + EPS:
+        after = s.battery - self.discharge_pct_s * dur
+        if after < self.inst.region_margin + EPS or after - self.home_pct[t.region] < self.inst.reserve + EPS:
             return None
         if t.kind == "take_image":
             if not s.clean:
                 return None
-            return S(s.loc, False, after, s.agent, s.loads, True, s.left - {k}), dur
+            return SearchState(s.loc, False, after, s.agent, s.loads, True, s.left - {k}), dur
         if s.loads < 1 or s.agent != t.agent:
             return None
-        return S(s.loc, False, after, s.agent, s.loads - 1, False, s.left - {k}), dur
+        return SearchState(s.loc, False, after, s.agent, s.loads - 1, False, s.left - {k}), dur
 
-    def recharge(self, s: S) -> tuple[S, float] | None:
-        if not s.landed or s.loc not in self.i.bases or s.battery >= 100.0:
+    def recharge(self, s: SearchState) -> Transition | None:
+        if not s.landed or s.loc not in self.inst.bases or s.battery >= 100.0:
             return None
-        return S(s.loc, True, 100.0, s.agent, s.loads, s.clean, s.left), (100.0 - s.battery) / self.i.recharge
+        return SearchState(s.loc, True, 100.0, s.agent, s.loads, s.clean, s.left), (
+            100.0 - s.battery
+        ) / self.inst.recharge
 
-    def refill(self, s: S, agent: str) -> tuple[S, float] | None:
-        if not s.landed or s.loc not in self.i.bases:
+    def refill(self, s: SearchState, agent: str) -> Transition | None:
+        if not s.landed or s.loc not in self.inst.bases:
             return None
-        return S(s.loc, True, s.battery, agent, self.cap, s.clean, s.left), self.i.refill_s
+        return SearchState(s.loc, True, s.battery, agent, self.tank_capacity, s.clean, s.left), self.inst.refill_s
 
-    def clean(self, s: S) -> tuple[S, float] | None:
-        if s.clean or not s.landed or s.loc not in self.i.bases:
+    def clean(self, s: SearchState) -> Transition | None:
+        if s.clean or not s.landed or s.loc not in self.inst.bases:
             return None
-        return S(s.loc, True, s.battery, s.agent, s.loads, True, s.left), self.i.clean_s
+        return SearchState(s.loc, True, s.battery, s.agent, s.loads, True, s.left), self.inst.clean_s
 
-    def apply(self, s: S, op: Op) -> tuple[S, float] | None:
+    def apply(self, s: SearchState, op: Op) -> Transition | None:
         name = op[0]
         if name == "go_to":
             return self.go_to(s, op[1])
@@ -186,9 +219,9 @@ class Domain:
 
     # -- the bound ---------------------------------------------------------------------------
 
-    def _left_info(self, left: frozenset[int]) -> LeftInfo:
-        c = self._hcache.get(left)
-        if c is None:
+    def _left_info(self, left: frozenset[int]) -> GoalsLeftInfo:
+        cached = self._left_cache.get(left)
+        if cached is None:
             tasks = [self.tasks[k] for k in left]
             regions = frozenset(t.region for t in tasks)
             work = sum(self.task_s[k] for k in left)
@@ -196,65 +229,67 @@ class Domain:
             # or from where the drone is now (added in h): the cheapest of those, per region.
             entry = []
             for r in sorted(regions):
-                ds = [self.t[x, r] for x in regions if x != r and (x, r) in self.t]
-                ds += [self.t[b, r] + self.climb for b in self.i.bases if (b, r) in self.t]
+                ds = [self.flight_s[x, r] for x in regions if x != r and (x, r) in self.flight_s]
+                ds += [self.flight_s[b, r] + self.climb_s for b in self.inst.bases if (b, r) in self.flight_s]
                 entry.append((r, min(ds) if ds else math.inf))
             sprays = [t.agent for t in tasks if t.kind == "pulverize_region"]
             images = any(t.kind == "take_image" for t in tasks)
-            c = self._hcache[left] = (work, tuple(entry), len(sprays), frozenset(sprays), images, regions)
-        return c
+            cached = self._left_cache[left] = GoalsLeftInfo(
+                work, tuple(entry), len(sprays), frozenset(sprays), images, regions
+            )
+        return cached
 
-    def _fly(self, left: frozenset[int], loc: str, landed: bool) -> _FlyInfo:
+    def _fly(self, left: frozenset[int], loc: str, landed: bool) -> _FlyBound:
         """The part of h that depends on neither battery nor tank, once per (left, loc, landed):
         the flight and work time the goals left need at least from loc, its energy, and what
         _left_info says of their sprays and images."""
         key = (left, loc, landed)
-        c = self._fcache.get(key)
-        if c is None:
+        cached = self._fly_cache.get(key)
+        if cached is None:
             work, entry, n_spray, need, images, _ = self._left_info(left)
-            here = self.climb if landed else 0.0
+            here = self.climb_s if landed else 0.0
             travel = 0.0
             for r, m in entry:
                 if r == loc and not landed:
                     continue
-                tt = self.t.get((loc, r))
-                travel += m if tt is None else min(m, tt + here)
-            fly = work + travel + self.end_in + (self.climb if landed else 0.0)
-            c = self._fcache[key] = (fly, self.rate * fly, n_spray, need, images)
-        return c
+                flight = self.flight_s.get((loc, r))
+                travel += m if flight is None else min(m, flight + here)
+            fly = work + travel + self.end_entry_s + (self.climb_s if landed else 0.0)
+            cached = self._fly_cache[key] = (fly, self.discharge_pct_s * fly, n_spray, need, images)
+        return cached
 
-    def h(self, s: S) -> float:
+    def h(self, s: SearchState) -> float:
         """Admissible: no plan from s lands at the end sooner."""
         if not s.left:
-            if s.loc == self.i.end and s.landed:
+            if s.loc == self.inst.end and s.landed:
                 return 0.0
-            tt = self.t.get((s.loc, self.i.end))
-            return float(tt + self.climb * (2 if s.landed else 1)) if tt is not None else math.inf
+            flight = self.flight_s.get((s.loc, self.inst.end))
+            return float(flight + self.climb_s * (2 if s.landed else 1)) if flight is not None else math.inf
         fly, energy, n_spray, need, images = self._fly(s.left, s.loc, s.landed)
         # Energy the rest needs beyond what the battery holds above the landing margin.
-        extra = max(0.0, energy - (s.battery - self.i.base_margin)) / self.i.recharge
+        extra = max(0.0, energy - (s.battery - self.inst.base_margin)) / self.inst.recharge
         if n_spray:
             usable = s.loads if s.agent in need else 0
             by_agents = len(need) - (1 if s.loads > 0 and s.agent in need else 0)
-            by_loads = math.ceil(max(0, n_spray - usable) / self.cap)
-            extra += max(by_agents, by_loads) * self.i.refill_s
+            by_loads = math.ceil(max(0, n_spray - usable) / self.tank_capacity)
+            extra += max(by_agents, by_loads) * self.inst.refill_s
         if images and not s.clean:
-            extra += self.i.clean_s
+            extra += self.inst.clean_s
         return float(fly + extra)
 
     # -- macros --------------------------------------------------------------------------------
 
-    def _stops(self, s: S, t: Task) -> list[tuple[Op, ...]]:
+    def _stops(self, s: SearchState, t: Task) -> list[tuple[Op, ...]]:
         """Option sets for a base stop before task t (recharge, refill agent, clean)."""
         refills: list[str | None] = [None]
         if t.kind == "pulverize_region":
             if s.agent != t.agent or s.loads == 0:
                 refills = [t.agent]
-            elif s.loads < self.cap:
+            elif s.loads < self.tank_capacity:
                 refills = [None, t.agent]
         else:
-            _, _, _, need, _, _ = self._left_info(s.left)
-            refills += [a for a in sorted(need) if not (a == s.agent and s.loads == self.cap)]
+            need = self._left_info(s.left).agents
+            refills += [a for a in sorted(need) if not (a == s.agent and s.loads == self.tank_capacity)]
         # Cleaning before spraying is wasted: spraying dirties the camera again.
         clean = t.kind == "take_image" and not s.clean
         out: list[tuple[Op, ...]] = []
@@ -267,7 +302,7 @@ class Domain:
                     out.append(opts)
         return out
 
-    def _run(self, s: S, ops: tuple[Op, ...]) -> tuple[S, float] | None:
+    def _run(self, s: SearchState, ops: tuple[Op, ...]) -> Transition | None:
         total = 0.0
         for op in ops:
             r = self.apply(s, op)
@@ -277,18 +312,18 @@ class Domain:
             total += d
         return s, total
 
-    def successors(self, s: S, nearest: int = 0) -> list[Succ]:
+    def successors(self, s: SearchState, nearest: int = 0) -> list[Successor]:
         """Every macro from s (nearest > 0: only towards the `nearest` closest goals)."""
-        out: list[Succ] = []
+        out: list[Successor] = []
         if not s.left:
             self._finish(s, out)
             return out
         ks = sorted(s.left)
         if 0 < nearest < len(ks):
-            ks = sorted(ks, key=lambda k: (self.t.get((s.loc, self.tasks[k].region), math.inf), k))[:nearest]
+            ks = sorted(ks, key=lambda k: (self.flight_s.get((s.loc, self.tasks[k].region), math.inf), k))[:nearest]
         heads = self._heads(s)
-        stops: dict[tuple[int, str, str], list[_Prefix]] = {}
-        runs: list[dict[tuple[Op, ...], tuple[S, float] | None]] = [{} for _ in heads]
+        stops: dict[tuple[int, str, str], list[_BaseStop]] = {}
+        runs: list[dict[tuple[Op, ...], Transition | None]] = [{} for _ in heads]
         for k in ks:
             t = self.tasks[k]
             # Already there (else through a base if it must):
@@ -302,14 +337,14 @@ class Domain:
                     self._tail(s1, opts_s, opts, k, True, out, pre, pre_s)
         return out
 
-    def _heads(self, s: S) -> list[tuple[tuple[Op, ...], S, float]]:
+    def _heads(self, s: SearchState) -> list[_Head]:
         """Per base, in order, the ways to be landed there: (ops, state, duration).
 
         They do not depend on the goal, so successors computes them once per state."""
-        heads: list[tuple[tuple[Op, ...], S, float]] = []
-        for b in self.i.bases:
+        heads: list[_Head] = []
+        for b in self.inst.bases:
             pres: list[tuple[Op, ...]] = [() if (s.loc == b and s.landed) else (("go_to_base", b),)]
-            if s.landed and s.loc in self.i.bases and s.loc != b and s.battery < 100.0:
+            if s.landed and s.loc in self.inst.bases and s.loc != b and s.battery < 100.0:
                 # Two base stops: charge here to reach a base nearer the goal (after a return
                 # on a weak battery, the goal may be out of range from here even when full).
                 pres.append((("recharge",), ("go_to_base", b)))
@@ -319,12 +354,12 @@ class Domain:
                     heads.append((pre, r0[0], r0[1]))
         return heads
 
-    def _prefixes(self, s: S, t: Task, runs: dict[tuple[Op, ...], tuple[S, float] | None]) -> list[_Prefix]:
+    def _prefixes(self, s: SearchState, t: Task, runs: dict[tuple[Op, ...], Transition | None]) -> list[_BaseStop]:
         """The base stops before task t that apply at s, each with its state and duration.
 
         runs: the stops already run from s (for other goals), by ops, prefixes included: a
         stop extends its longest prefix by one step, the same additions as _run's, in order."""
-        out: list[_Prefix] = []
+        out: list[_BaseStop] = []
         for opts in self._stops(s, t):
             r = self._run_from(s, opts, runs)
             if r is not None:
@@ -332,12 +367,12 @@ class Domain:
         return out
 
     def _run_from(
-        self, s: S, ops: tuple[Op, ...], runs: dict[tuple[Op, ...], tuple[S, float] | None]
-    ) -> tuple[S, float] | None:
+        self, s: SearchState, ops: tuple[Op, ...], runs: dict[tuple[Op, ...], Transition | None]
+    ) -> Transition | None:
         """_run(s, ops), through the memo `runs` of the ops already run from s."""
         if ops in runs:
             return runs[ops]
-        r: tuple[S, float] | None
+        r: Transition | None
         if len(ops) == 1:
             r = self.apply(s, ops[0])
             if r is not None:
@@ -351,12 +386,12 @@ class Domain:
 
     def _tail(
         self,
-        s: S,
+        s: SearchState,
         total: float,
         ops: tuple[Op, ...],
         k: int,
         fly: bool,
-        out: list[Succ],
+        out: list[Successor],
         pre: tuple[Op, ...] = (),
         pre_s: float = 0.0,
     ) -> None:
@@ -369,11 +404,11 @@ class Domain:
         r, home, dur, image, agent = self._task_info[k]
         loc, landed, battery = s.loc, s.landed, s.battery
         if fly:
-            tt = self.t.get((loc, r))
-            if tt is None or home is None or loc == r:
+            flight = self.flight_s.get((loc, r))
+            if flight is None or home is None or loc == r:
                 return
-            d = tt + (self.climb if landed else 0.0)
-            battery = battery - self.rate * d
+            d = flight + (self.climb_s if landed else 0.0)
+            battery = battery - self.discharge_pct_s * d
             if battery < self._region_min or battery - home < self._reserve_min:
                 return
             total += d
@@ -381,8 +416,8 @@ class Domain:
         elif loc != r or landed:
             return
         else:
-            home = self.home[r]  # task() reads it so (here only after a go_to, which needs it)
-        after = battery - self.rate * dur
+            home = self.home_pct[r]  # task() reads it so (here only after a go_to, which needs it)
+        after = battery - self.discharge_pct_s * dur
         if after < self._region_min or after - home < self._reserve_min:
             return
         if image:
@@ -390,45 +425,51 @@ class Domain:
                 return
             # From this very object, as task() does: equal frozensets built along different
             # paths may iterate in different orders, and _left_info sums in that order.
-            s2 = S(loc, False, after, s.agent, s.loads, True, s.left - {k})
+            s2 = SearchState(loc, False, after, s.agent, s.loads, True, s.left - {k})
         elif s.loads < 1 or s.agent != agent:
             return
         else:
-            s2 = S(loc, False, after, s.agent, s.loads - 1, False, s.left - {k})
+            s2 = SearchState(loc, False, after, s.agent, s.loads - 1, False, s.left - {k})
         out.append((s2, pre_s + (total + dur), pre + ops + self._task_ops[k][0 if fly else 1]))
 
-    def _add(self, s: S, ops: tuple[Op, ...], out: list[Succ], pre: tuple[Op, ...] = (), pre_s: float = 0.0) -> None:
+    def _add(
+        self, s: SearchState, ops: tuple[Op, ...], out: list[Successor], pre: tuple[Op, ...] = (), pre_s: float = 0.0
+    ) -> None:
         r = self._run(s, ops)
         if r is not None:
             out.append((r[0], pre_s + r[1], pre + ops))
 
-    def _finish(self, s: S, out: list[Succ]) -> None:
-        end = self.i.end
+    def _finish(self, s: SearchState, out: list[Successor]) -> None:
+        end = self.inst.end
         if s.loc == end and s.landed:
             return
         self._add(s, (("go_to_base", end),), out)
-        for b in self.i.bases:
+        for b in self.inst.bases:
             if b != end:
                 pre: tuple[Op, ...] = () if (s.loc == b and s.landed) else (("go_to_base", b),)
                 self._add(s, (*pre, ("recharge",), ("go_to_base", end)), out)
 
 
-def _key(s: S) -> tuple[str, bool, str, int, bool, frozenset[int]]:
+# A state without its battery: the states Pareto pruning compares on (time, battery).
+_DiscreteKey = tuple[str, bool, str, int, bool, frozenset[int]]
+
+
+def _discrete_key(s: SearchState) -> _DiscreteKey:
     return (s.loc, s.landed, s.agent, s.loads, s.clean, s.left)
 
 
-def _done(dom: Domain, s: S) -> bool:
-    return not s.left and s.loc == dom.i.end and s.landed
+def _is_final(dom: Domain, s: SearchState) -> bool:
+    return not s.left and s.loc == dom.inst.end and s.landed
 
 
-class _Fronts:
+class _ParetoFronts:
     """Per discrete state, the Pareto front of (time, battery) reached so far."""
 
     def __init__(self) -> None:
-        self.f: dict[tuple[str, bool, str, int, bool, frozenset[int]], list[tuple[float, float]]] = {}
+        self.fronts: dict[_DiscreteKey, list[tuple[float, float]]] = {}  # -> [(time s, battery %)]
 
-    def admit(self, s: S, g: float) -> bool:
-        front = self.f.setdefault(_key(s), [])
+    def admit(self, s: SearchState, g: float) -> bool:
+        front = self.fronts.setdefault(_discrete_key(s), [])
         b = s.battery
         for g0, b0 in front:
             if g0 <= g + 1e-9 and b0 >= b - 1e-9:
@@ -438,7 +479,7 @@ class _Fronts:
         return True
 
 
-def replay(dom: Domain, start: S, ops: list[Op]) -> tuple[Step, ...]:
+def replay(dom: Domain, start: SearchState, ops: list[Op]) -> tuple[Step, ...]:
     """The model's actions (names, args, durations, battery) along a list of ops."""
     steps: list[Step] = []
     s = start
@@ -461,7 +502,7 @@ def replay(dom: Domain, start: S, ops: list[Op]) -> tuple[Step, ...]:
     return tuple(steps)
 
 
-def _ops(n: _Node) -> list[Op]:
+def _plan_ops(n: _Node) -> list[Op]:
     parts: list[tuple[Op, ...]] = []
     cur: _Node | None = n
     while cur is not None:
@@ -470,8 +511,8 @@ def _ops(n: _Node) -> list[Op]:
     return [op for p in reversed(parts) for op in p]
 
 
-def initial_state(inst: Instance) -> S:
-    return S(
+def initial_state(inst: Instance) -> SearchState:
+    return SearchState(
         inst.start,
         inst.landed0,
         inst.battery0,
@@ -482,17 +523,17 @@ def initial_state(inst: Instance) -> S:
     )
 
 
-def beam(dom: Domain, start: S, width: int, nearest: int = 0) -> _Node | None:
+def beam(dom: Domain, start: SearchState, width: int, nearest: int = 0) -> _Node | None:
     """Layer by layer (one goal per layer), keeping the `width` best by g + h."""
     layer = [_Node(dom.h(start), 0.0, 0.0, start)]
     for _ in range(len(start.left) + 1):
         nxt: list[_Node] = []
-        fronts = _Fronts()
+        fronts = _ParetoFronts()
         for n in layer:
-            if _done(dom, n.s):
+            if _is_final(dom, n.state):
                 nxt.append(n)
                 continue
-            for s2, dur, ops in dom.successors(n.s, nearest):
+            for s2, dur, ops in dom.successors(n.state, nearest):
                 g2 = n.g + dur
                 if fronts.admit(s2, g2):
                     nxt.append(_Node(g2 + dom.h(s2), -g2, g2, s2, n, ops))
@@ -500,7 +541,7 @@ def beam(dom: Domain, start: S, width: int, nearest: int = 0) -> _Node | None:
             return None
         nxt.sort()
         layer = nxt[:width]
-    done = [n for n in layer if _done(dom, n.s)]
+    done = [n for n in layer if _is_final(dom, n.state)]
     return min(done, key=lambda n: n.g) if done else None
 
 
@@ -524,34 +565,34 @@ def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 
         cand = beam(dom, start, w, near)
         if cand is not None and (best is None or cand.g < best.g):
             best = cand
-    ub = best.g if best is not None else math.inf
-    openl = [_Node(dom.h(start), 0.0, 0.0, start)]
-    fronts = _Fronts()
+    incumbent_g = best.g if best is not None else math.inf
+    open_nodes = [_Node(dom.h(start), 0.0, 0.0, start)]
+    fronts = _ParetoFronts()
     expanded = generated = 0
     exhausted = True
-    bound = openl[0].f
-    while openl:
-        n = heapq.heappop(openl)
-        bound = min(n.f, ub)
-        if n.f >= ub - 1e-9:
+    bound = open_nodes[0].f
+    while open_nodes:
+        n = heapq.heappop(open_nodes)
+        bound = min(n.f, incumbent_g)
+        if n.f >= incumbent_g - 1e-9:
             break  # nothing left can beat the incumbent: it is optimal
-        if _done(dom, n.s):
-            best, ub = n, n.g
+        if _is_final(dom, n.state):
+            best, incumbent_g = n, n.g
             break
         if generated >= budget:
             exhausted = False
             break
         expanded += 1
-        succ = dom.successors(n.s)
+        succ = dom.successors(n.state)
         generated += len(succ)
         for s2, dur, ops in succ:
             g2 = n.g + dur
             f2 = g2 + dom.h(s2)
             # Ties: deeper first (larger g), which reaches a goal state sooner.
-            if f2 < ub - 1e-9 and fronts.admit(s2, g2):
-                heapq.heappush(openl, _Node(f2, -g2, g2, s2, n, ops))
+            if f2 < incumbent_g - 1e-9 and fronts.admit(s2, g2):
+                heapq.heappush(open_nodes, _Node(f2, -g2, g2, s2, n, ops))
     if best is None:
         return None
-    steps = replay(dom, start, _ops(best))
+    steps = replay(dom, start, _plan_ops(best))
     optimal = exhausted
     return FastResult(steps, best.g, optimal, expanded, best.g if optimal else bound)

@@ -4,18 +4,21 @@ auto = the fast engine, falling back to TAMER when the fast engine finds nothing
 space or its plan does not validate. Infeasibility is found before any search (feasibility.py).
 Every plan, whatever its engine, is re-timed with the model's exact durations and accepted
 only if unified-planning's validator accepts it.
+
+The engines are given (engines.py), and nothing here reads a clock: a reply's
+wall_plan_time_s is left at 0 for the caller to measure around solve() (runtime.py).
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, get_args
 
+from harpia.schemas.base import EngineName
 from harpia.schemas.errors import InputError
 from harpia.schemas.goals import Goal
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
-from harpia.services.planning import fast, tamer
+from harpia.services.planning.engines import Engines
 from harpia.services.planning.feasibility import infeasible_reason, infeasible_tasks
 from harpia.services.planning.model import build
 from harpia.services.planning.problem import Instance, Task, instance
@@ -28,7 +31,7 @@ from harpia.services.planning.validate import (
     up_plan,
 )
 
-ENGINES = ("auto", "fast", "tamer", "kairos")
+ENGINES: tuple[EngineName, ...] = get_args(EngineName)
 # Kairos and LPG round durations: agree within this many seconds, then re-time exactly.
 EXTERNAL_TOLERANCE_S = 0.01
 
@@ -58,17 +61,14 @@ def _plan(
     engine_s: Sequence[float],
     planner: str,
     tol: float,
-    t0: float,
 ) -> Plan | PlanFailure:
     sched, span, why = _accept(inst, seq, engine_s, tol)
-    wall = time.perf_counter() - t0
     if why:
         return PlanFailure(
             problem_id=p.problem_id,
             kind="error",
             reason=f"{planner} plan rejected by the validator: {why}",
             planner=planner,
-            wall_plan_time_s=wall,
         )
     return Plan(
         plan_id=plan_id_of(p.problem_id),
@@ -77,12 +77,13 @@ def _plan(
         makespan_s=span,
         planner=planner,
         validated=True,
-        wall_plan_time_s=wall,
     )
 
 
-def _external(p: PlanningProblem, inst: Instance, engine: str, cap: float, t0: float) -> Plan | PlanFailure:
-    ext = tamer.run(p, engine, cap)
+def _external(
+    p: PlanningProblem, inst: Instance, engines: Engines, engine: str, cap: float, fallback: bool
+) -> Plan | PlanFailure:
+    ext = engines.external(p, engine, cap, fallback=fallback)
     if ext.status != "solved":
         kind: Literal["timeout", "no_plan", "error"] = (
             "timeout" if ext.status == "timeout" else ("no_plan" if ext.status == "no_plan" else "error")
@@ -92,10 +93,9 @@ def _external(p: PlanningProblem, inst: Instance, engine: str, cap: float, t0: f
             kind=kind,
             reason=f"{engine}: {ext.detail or ext.status}",
             planner=engine,
-            wall_plan_time_s=time.perf_counter() - t0,
         )
     seq = [(a[1], a[2]) for a in ext.actions]
-    return _plan(p, inst, seq, [a[3] for a in ext.actions], engine, EXTERNAL_TOLERANCE_S, t0)
+    return _plan(p, inst, seq, [a[3] for a in ext.actions], engine, EXTERNAL_TOLERANCE_S)
 
 
 def task_goal(t: Task) -> Goal:
@@ -105,9 +105,14 @@ def task_goal(t: Task) -> Goal:
     return Goal(action="pulverize", region=t.region, agent=t.agent)
 
 
-def solve(problem: PlanningProblem, engine: str = "auto", time_cap_s: float = 30.0) -> Plan | PlanFailure:
-    """A validated plan for the goals left, from problem.state to landed at mission.end."""
-    t0 = time.perf_counter()
+def solve(
+    problem: PlanningProblem, engines: Engines, engine: str = "auto", time_cap_s: float = 30.0
+) -> Plan | PlanFailure:
+    """A validated plan for the goals left, from problem.state to landed at mission.end.
+
+    The fast search keeps to its successor budget, so whether auto falls back to TAMER is the
+    same on every run of a problem; TAMER's own answer is not (its cap is wall time, kept by
+    the engine adapter, outside this function)."""
     pid = problem.problem_id
     if engine not in ENGINES:
         return PlanFailure(problem_id=pid, kind="invalid_input", reason=f"unknown engine {engine!r}")
@@ -123,14 +128,13 @@ def solve(problem: PlanningProblem, engine: str = "auto", time_cap_s: float = 30
             reason=why,
             planner="feasibility",
             goals=[task_goal(t) for t in infeasible_tasks(inst)],
-            wall_plan_time_s=time.perf_counter() - t0,
         )
     if engine in ("tamer", "kairos"):
-        return _external(problem, inst, engine, time_cap_s, t0)
-    res = fast.solve(inst)
+        return _external(problem, inst, engines, engine, time_cap_s, fallback=False)
+    res = engines.fast(inst)
     if res is not None:
         seq = [(s.name, s.args) for s in res.steps]
-        out = _plan(problem, inst, seq, [s.duration_s for s in res.steps], "fast", 1e-3, t0)
+        out = _plan(problem, inst, seq, [s.duration_s for s in res.steps], "fast", 1e-3)
         if isinstance(out, Plan) or engine == "fast":
             return out
     elif engine == "fast":
@@ -139,11 +143,8 @@ def solve(problem: PlanningProblem, engine: str = "auto", time_cap_s: float = 30
             kind="no_plan",
             reason="fast: no plan within its search space",
             planner="fast",
-            wall_plan_time_s=time.perf_counter() - t0,
         )
-    left = time_cap_s - (time.perf_counter() - t0)
-    out = _external(problem, inst, "tamer", max(1.0, left), t0)
-    return out
+    return _external(problem, inst, engines, "tamer", time_cap_s, fallback=True)
 
 
 __all__ = ["ENGINES", "plan_id_of", "solve"]

@@ -10,12 +10,13 @@ from typing import Any
 
 from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.planning.core import make_core
 from harpia.services.planning.portfolio import ENGINES
+from harpia.services.planning.runtime import WallClock, live_engines, timed
 
 
-def _extra(ap: ArgParser) -> None:
+def add_arguments(ap: ArgParser) -> None:
     ap.add_argument("--time-cap", type=float, default=30.0, help="hard cap per plan for TAMER/Kairos (s)")
     ap.add_argument("--engine", choices=["", *ENGINES], default="", help="force one engine (default: the problem's)")
 
@@ -26,7 +27,7 @@ def warm_up() -> None:
     happens here and not inside the first mission's plan. Every cache this fills is a pure memo
     (same plans whether warmed or not); the core's state is not touched."""
     from harpia.schemas.planning import Plan
-    from harpia.services.planning.portfolio import solve
+    from harpia.services.planning.runtime import solve
     from harpia.services.planning.warmup import warmup_problem
 
     # The fixed problem has a validated plan; anything else is a bug to see at start-up.
@@ -35,14 +36,19 @@ def warm_up() -> None:
         raise RuntimeError(f"planning warm-up found no plan: {got}")
 
 
-def _build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
-    step, state = make_core(time_cap_s=float(ctx.args.time_cap), engine=str(ctx.args.engine))
+def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
+    # One clock for the engines' wall cap and for wall_plan_time_s: both count from the step.
+    clock = WallClock()
+    step, state = make_core(live_engines(clock), time_cap_s=float(ctx.args.time_cap), engine=str(ctx.args.engine))
     warm_up()
-    return step, state
+    return timed(step, clock), state
+
+
+SHELL = ShellDef(name="planning", inputs=("planning/problem",), build=build, add_arguments=add_arguments)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return int(serve(name="planning", inputs=["planning/problem"], build=_build, argv=argv, extra_args=_extra))
+    return serve(SHELL, argv)
 
 
 if __name__ == "__main__":

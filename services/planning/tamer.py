@@ -5,6 +5,9 @@ ENGINE TIMEOUT`, the PlanningProblem as JSON on stdin, the plan as JSON on stdou
 parent kills at the cap. Kairos runs the same way: anytime (improving until its timeout) by
 default, or first plan only. The parent gets back the sequence of actions with the engine's
 durations; portfolio.py re-times and validates it against the same model as every other plan.
+
+This is the shell's world (a process, a wall-clock cap): the planning core never imports it,
+it is handed `run` through runtime.py's Engines.
 """
 
 from __future__ import annotations
@@ -13,22 +16,15 @@ import json
 import os
 import subprocess
 import sys
-from dataclasses import dataclass
 
 import msgspec
 from harpia.schemas.planning import PlanningProblem
+from harpia.services.planning.engines import External
 
 ENGINES = ("tamer", "kairos", "kairos-first")
 # Interpreter start + unified-planning import + grounding in the child (~1-2 s here), left
 # out of the time a Kairos anytime run is given so that it returns before the hard cap.
 STARTUP_S = 3.0
-
-
-@dataclass(frozen=True)
-class External:
-    status: str  # "solved", "no_plan", "timeout", "error"
-    actions: list[tuple[float, str, list[str], float]]  # (start, name, args, duration)
-    detail: str = ""
 
 
 def run(problem: PlanningProblem, engine: str, time_cap_s: float) -> External:

@@ -242,20 +242,20 @@ class Bridge:
     def run(self, max_seconds: float) -> None:
         import time
 
-        from harpia.services.mesh.runner import _StopFlag
+        from harpia.services.mesh.signals import StopOnSignal
 
-        stop = _StopFlag()
+        stop = StopOnSignal()
         deadline = time.monotonic() + max_seconds
         # Live (the liveliness token the launcher waits for) only once the vehicle is heard and
         # has a position: a mission started earlier had its first command refused ("no link to
         # the vehicle") and waited forever. A vehicle that never answers keeps the bridge not
         # live, and the launcher names it.
         self.log("info", "waiting for the vehicle's link and a position")
-        while not stop.set and time.monotonic() < deadline and not (self.link.up() and self.link.positions):
+        while not stop.is_set() and time.monotonic() < deadline and not (self.link.up() and self.link.positions):
             self.pump(0.05)
         self.bus.subscribe(reg.topic(COMMAND))
         self.bus.declare_token(f"{self.bus.uav}/vehicle")  # the same name as the simulated vehicle's
-        while not stop.set and time.monotonic() < deadline:
+        while not stop.is_set() and time.monotonic() < deadline:
             env = self.bus.recv(0.0)
             if env is None:
                 self.pump(0.01)

@@ -5,11 +5,14 @@ Telemetry (the state now), the CommandAck (accepted, or rejected with a reason a
 when accepted, the command simulated to completion at once: Telemetry at the configured rate of
 simulated time plus GeofenceViolation / VehicleEvent when they happen, one last Telemetry and the
 CommandDone. Every message's `t` is simulated time. Same seed and commands, same messages.
+
+`step` returns a new state: it flies each command on a copy of the simulator (`Sim.copy`), so a
+command that raises halfway leaves the runner holding the simulator as it was before it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import msgspec
@@ -17,7 +20,7 @@ from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.vehicle import CommandAck, CommandDone, Fault, FaultScenario
-from harpia.services.mesh.runner import StepFn
+from harpia.services.mesh.runner import Out, StepFn
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.dynamics import Reference
 from harpia.services.vehicle.faults import schedule
@@ -29,7 +32,6 @@ from harpia.services.vehicle.sim import (
     Fly,
     Ground,
     LinkReport,
-    Out,
     Sim,
     make_sim,
 )
@@ -40,9 +42,9 @@ REPLY = "vehicle/reply"
 COMMAND = "vehicle/command"
 
 
-@dataclass
+@dataclass(frozen=True)
 class VehicleState:
-    sim: Sim
+    sim: Sim  # owned by this state: `step` mutates a copy, never this one
     period_ticks: int  # telemetry every this many ticks of simulated time
     commands: int = 0
 
@@ -62,14 +64,12 @@ def _idle(sim: Sim) -> Activity:
     return Ground(10**9)
 
 
-def execute(state: VehicleState, cmd: Any) -> Out:
-    """Run one command to completion; the messages it produces, in order.
+def execute(sim: Sim, period_ticks: int, cmd: Any) -> Out:
+    """Run one command to completion on `sim` (mutated); the messages it produces, in order.
 
     While the link is lost, time goes on (the vehicle hovers or sits once the command is over)
     until it comes back: the mission manager cannot send anything meanwhile, and the CommandDone
     is what it waits for. A loss that outlasted the link timeout ends the command with ok=False."""
-    sim = state.sim
-    state.commands += 1
     out: Out = []
     if sim.link_down():  # never between commands of one publisher, but a command into a dead link is lost
         sim.link_commands_lost += 1
@@ -97,7 +97,7 @@ def execute(state: VehicleState, cmd: Any) -> Out:
             if back is not None:
                 report = back if back.failsafe else report
                 _telemetry(sim, out)  # the state now, for whoever lost track of the vehicle
-            elif sim.ticks % state.period_ticks == 0 and sim.activity is not None:
+            elif sim.ticks % period_ticks == 0 and sim.activity is not None:
                 _telemetry(sim, out)
             if sim.activity is idle and idle is not None and not sim.link_down():
                 sim.activity = None
@@ -115,7 +115,9 @@ def step(state: VehicleState, topic_name: str, msg: Any, now: float) -> tuple[Ve
     vehicle owns simulated time)."""
     if topic_name != COMMAND:
         return state, []
-    return state, execute(state, msg)
+    sim = state.sim.copy()
+    out = execute(sim, state.period_ticks, msg)
+    return replace(state, sim=sim, commands=state.commands + 1), out
 
 
 def make_core(

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from harpia.schemas.telemetry import GeofenceViolation, VehicleEvent
+from harpia.services.mesh.signals import StopOnSignal
 from harpia.services.vehicle.dynamics import Reference
 from harpia.services.vehicle.mavlink_link import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader
 from harpia.services.vehicle.sim import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
@@ -85,11 +86,11 @@ class MavVehicle:
 
     # ---- the loop ----
 
-    def run(self, max_seconds: float = math.inf, stop: Any = None) -> None:
+    def run(self, max_seconds: float = math.inf, stop: StopOnSignal | None = None) -> None:
         t0 = time.monotonic()
         tick0 = self.sim.ticks
         next_stream = next_beat = t0
-        while (stop is None or not stop.set) and time.monotonic() - t0 < max_seconds:
+        while (stop is None or not stop.is_set()) and time.monotonic() - t0 < max_seconds:
             for msg in self.reader.read():
                 if self.sim.link_down():  # an injected link loss: nothing is received
                     self.sim.link_commands_lost += 1

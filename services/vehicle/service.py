@@ -14,14 +14,14 @@ from typing import Any
 from harpia.schemas.errors import InputError
 from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.vehicle.core import COMMAND, make_core
-from harpia.services.vehicle.faults import load_scenario
+from harpia.services.vehicle.fault_file import load_scenario
 from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.wind import WindConfig
 
 
-def add_vehicle_args(ap: ArgParser) -> None:
+def add_arguments(ap: ArgParser) -> None:
     ap.add_argument("--start", default=None, help="base the drone starts landed at (default: the map's first)")
     ap.add_argument("--faults", default=None, help="fault scenario file (TOML or JSON)")
     ap.add_argument("--telemetry-hz", type=float, default=1.0, help="telemetry rate in simulated time")
@@ -60,9 +60,11 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     return core
 
 
+SHELL = ShellDef(name="vehicle", inputs=(COMMAND,), build=build, add_arguments=add_arguments)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    rc: int = serve(name="vehicle", inputs=[COMMAND], build=build, argv=argv, extra_args=add_vehicle_args)
-    return rc
+    return serve(SHELL, argv)
 
 
 if __name__ == "__main__":

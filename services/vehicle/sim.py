@@ -4,11 +4,15 @@
 generators (wind, GPS noise), and emits events as (topic, message) pairs stamped with simulated
 time. Two front ends drive it: the discrete-event mesh core (core.py: one command simulated to
 completion at once) and the MAVLink vehicle (mavsim.py: ticks paced by the wall clock).
+
+`Sim.copy` gives an independent simulator to mutate: the mesh core takes one per command so that
+a command that fails halfway leaves the previous state whole.
 """
 
 from __future__ import annotations
 
 import abc
+import copy
 import math
 import random
 from collections.abc import Callable
@@ -29,6 +33,7 @@ from harpia.schemas.vehicle import (
     TelemetryDropout,
     WindChange,
 )
+from harpia.services.mesh.runner import Out
 from harpia.services.vehicle import battery
 from harpia.services.vehicle.dynamics import Body, Point3, Reference, integrate, track
 from harpia.services.vehicle.faults import describe
@@ -48,7 +53,6 @@ EMERGENCY_DESCENT_MPS = 3.0
 LAND_BELOW_M = 0.5  # landing references end this far below the ground
 LINK_ABORT = "link lost"  # prefix of the abort reason of the link-loss failsafe
 
-Out = list[tuple[str, msgspec.Struct]]
 Result = tuple[bool, str]
 # The values of VehicleEvent.kind (schemas/telemetry.py).
 EventKind = Literal["fault", "failsafe", "low_battery", "link_lost", "link_restored", "landed", "info"]
@@ -195,6 +199,28 @@ class Sim:
 
     def __post_init__(self) -> None:
         self.to_wgs84 = LocalToWgs84(self.fmap.to_wgs84)
+
+    def copy(self) -> Sim:
+        """A simulator that evolves independently of this one, at a fraction of deepcopy's cost.
+
+        Scalars and immutable parts (map, profile, link report) are shared by the shallow copy;
+        what a tick mutates, and the lists, are copied. Shared on purpose: the geofence's geometry
+        and the WGS84 cell cache, whose contents depend only on the map, never on the flight. Most
+        of the cost is the two generators' states (~40 us each)."""
+        new = copy.copy(self)
+        new.body = copy.copy(self.body)
+        new.wind = copy.copy(self.wind)
+        new.wind.rng = _copy_rng(self.wind.rng)
+        new.rng_gps = _copy_rng(self.rng_gps)
+        new.fence = copy.copy(self.fence)  # its exact-test budget and last answer are per flight
+        new.faults = list(self.faults)
+        new.out = list(self.out)
+        new.reached = list(self.reached)
+        if self.activity is not None:
+            # Its callbacks are functions of the Sim they are given: they are shared, as deepcopy
+            # shares functions; the memo keeps any reference back to this Sim on the copy.
+            new.activity = copy.deepcopy(self.activity, {id(self): new})
+        return new
 
     # ---- time and reporting ----
 
@@ -448,6 +474,12 @@ class Sim:
             pts.append((lx, ly, -LAND_BELOW_M))
             speeds.append(p.climb_speed_mps)
         return Reference(pts, speeds, p.max_accel_mps2 * 0.5)
+
+
+def _copy_rng(rng: random.Random) -> random.Random:
+    r = random.Random()
+    r.setstate(rng.getstate())
+    return r
 
 
 def make_sim(

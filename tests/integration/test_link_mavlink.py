@@ -27,7 +27,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_vehicle_mavlink import bridge_args, free_udp_port, sim_args, wait_link
+from harpia.testing import free_udp_port
+from test_vehicle_mavlink import bridge_args, sim_args, wait_link
 from test_vehicle_mesh import subscribed
 
 pytestmark = pytest.mark.integration

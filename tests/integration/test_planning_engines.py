@@ -9,7 +9,7 @@ import pytest
 from harpia.bench.synthetic import generated_problem
 from harpia.schemas.planning import Plan, PlanFailure
 from harpia.services.planning import tamer
-from harpia.services.planning.portfolio import solve
+from harpia.services.planning.runtime import solve
 from harpia.testing import children_of
 
 pytestmark = pytest.mark.integration

@@ -5,24 +5,17 @@ operator's own identity included."""
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from harpia.testing import harpia_cli
+from harpia.testing import free_port, harpia_cli
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent.parent
 MISSION = ROOT / "tests" / "missions" / "campus_2goals.json"
 RUN = ("run", "--map", "campus", "--mission", str(MISSION))  # the mission both tests fly
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> None:
@@ -33,7 +26,7 @@ def test_a_mission_flies_over_mutual_tls_with_access_rules(tmp_path: Path) -> No
         capture_output=True,
         timeout=60,
     )
-    endpoint = f"tls/127.0.0.1:{_free_port()}"
+    endpoint = f"tls/127.0.0.1:{free_port()}"
     subprocess.run(
         [
             sys.executable,

@@ -25,7 +25,7 @@ from harpia.schemas.vehicle import (
     Takeoff,
 )
 from harpia.services.mesh.zenoh_bus import ZenohBus
-from harpia.testing import WAIT_S, router, service_process
+from harpia.testing import WAIT_S, free_udp_port, router, service_process
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
@@ -34,12 +34,6 @@ from test_vehicle_mesh import command, short_flight, subscribed
 
 pytestmark = pytest.mark.integration
 KEY = bytes(range(1, 33))
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def sim_args(port: int, key: bytes | None, speedup: float = 40.0, extra: tuple[str, ...] = ()) -> list[str]:

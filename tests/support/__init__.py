@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,14 +16,12 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+# Re-exported: tests and benchmarks take them from here with the rest of their support.
+from harpia.services.mesh.ports import free_port as free_port
+from harpia.services.mesh.ports import free_udp_port as free_udp_port
+
 if TYPE_CHECKING:  # typing only: importing zenoh here would load it for every user of this module
     from harpia.services.mesh.zenoh_bus import ZenohBus
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def endpoint(port: int) -> str:

@@ -14,7 +14,7 @@ from typing import Any
 import msgspec
 from harpia.schemas.vehicle import CommandAck
 from harpia.services.mesh.argparsing import ArgParser
-from harpia.services.mesh.shell import ServiceContext, serve
+from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
 IN_TOPIC = "vehicle/command"
 OUT_TOPIC = "vehicle/reply"
@@ -41,8 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     def build(ctx: ServiceContext) -> tuple[Any, EchoState]:
         return step, EchoState(name=known.name)
 
-    rc: int = serve(known.name, [IN_TOPIC], build, rest)
-    return rc
+    return serve(ShellDef(name=known.name, inputs=(IN_TOPIC,), build=build), rest)
 
 
 if __name__ == "__main__":

@@ -213,7 +213,7 @@ def test_every_service_has_a_core() -> None:
 
 
 # Cores that still reach I/O; strict: a core that becomes pure fails here until taken off the list.
-KNOWN_IMPURE = {"harpia.services.paths.core", "harpia.services.planning.core", "harpia.services.vehicle.core"}
+KNOWN_IMPURE: set[str] = set()
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
-"""The service runner: decode, core, stamp, publish; malformed input and core bugs do not stop it."""
+"""The service runner: decode, core, stamp, publish; malformed input and core bugs do not stop it
+(strict mode, used everywhere here but where that is the point, lets a core's exception out)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import threading
 from typing import Any
 
 import msgspec
+import pytest
 from harpia.schemas import topics as reg
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.vehicle import Arm, CommandAck, Takeoff
@@ -28,12 +30,12 @@ def run_until_idle(svc: Service[Any], bus: MemoryBus) -> None:
     svc.run(bus, max_seconds=5.0, idle=stop.set, stop=stop)
 
 
-def setup() -> tuple[MemoryHub, MemoryBus, MemoryBus, Service[int]]:
+def setup(strict: bool = True) -> tuple[MemoryHub, MemoryBus, MemoryBus, Service[int]]:
     hub = MemoryHub()
     bus, watch = MemoryBus(hub), MemoryBus(hub)
     watch.subscribe(reg.topic("vehicle/reply"))
     watch.subscribe(reg.topic("log"))
-    svc: Service[int] = Service(name="acker", inputs=["vehicle/command"], step=ack_core, state=0)
+    svc: Service[int] = Service(name="acker", inputs=["vehicle/command"], step=ack_core, state=0, strict=strict)
     bus.subscribe(CMD)  # run() subscribes too; subscribing first lets the test queue input
     return hub, bus, watch, svc
 
@@ -69,15 +71,25 @@ def test_malformed_messages_are_logged_counted_and_dropped() -> None:
 
 
 def test_a_core_exception_is_logged_and_the_loop_goes_on() -> None:
-    _, bus, watch, svc = setup()
+    _, bus, watch, svc = setup(strict=False)
     for i in (12, 13, 14):
-        bus.publish_raw(CMD.key("uav1"), reg.encode(Arm(cmd_id=i)))
+        bus.publish_raw(CMD.key("uav1"), reg.encode(Arm(cmd_id=i, seq=i + 100)))
     run_until_idle(svc, bus)
     out = decoded(watch)
     errors = [m for m in out if isinstance(m, LogMessage)]
     assert [m.cmd_id for m in out if isinstance(m, CommandAck)] == [12, 14]
     assert svc.stats.errors == 1 and svc.state == 2  # the failed step left the state as it was
     assert len(errors) == 1 and errors[0].level == "error" and "RuntimeError: unlucky command" in errors[0].text
+    assert "vehicle/command seq 113 (Arm)" in errors[0].text  # the message that caused it
+
+
+def test_strict_mode_lets_the_exception_out_and_keeps_the_state() -> None:
+    _, bus, watch, svc = setup()
+    svc.handle(bus, "vehicle/command", Arm(cmd_id=12))
+    with pytest.raises(RuntimeError, match="unlucky command"):
+        svc.handle(bus, "vehicle/command", Arm(cmd_id=13))
+    assert svc.state == 1 and svc.stats.errors == 0
+    assert [type(m).__name__ for m in decoded(watch)] == ["CommandAck"]  # no error log, no reply to 13
 
 
 def test_run_declares_the_token_and_gives_signal_handlers_back() -> None:

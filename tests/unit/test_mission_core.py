@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import msgspec
@@ -16,9 +17,13 @@ from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, Rou
 from harpia.schemas.planning import DroneState, Plan, PlanAction, PlanFailure, PlanningProblem
 from harpia.schemas.telemetry import GeofenceViolation, Telemetry
 from harpia.schemas.vehicle import Arm, CommandAck, CommandDone, FlyRoute, Hold, Land, Takeoff
+from harpia.services.mesh.capture import CaptureBus
+from harpia.services.mesh.runner import Service
+from harpia.services.mission import dispatch
 from harpia.services.mission.core import MissionState, make_core
 
 FMAP = resolve_map("campus")
+GOAL_2 = Goal(action="take_image", region="region_2")
 
 
 def _tel(t: float, battery: float, mode: str = "landed", at_base: str = "base_1", seq: int = 0) -> Telemetry:
@@ -332,3 +337,35 @@ def test_goals_beyond_the_battery_are_dropped_and_the_rest_flown() -> None:
     d.feed("vehicle/telemetry", _tel(10.0, 99.0, mode="landed", at_base="base_1"))
     summary = _only(d.feed("planning/plan", home), MissionSummary)
     assert summary.status == "aborted" and "region_5" in summary.reason and summary.goals_total == 2
+
+
+def test_a_step_returns_a_new_state_and_leaves_the_old_one_as_it_was() -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")])
+    before = d.state
+    snapshot = copy.deepcopy(before)
+    d.feed("planning/plan", _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"])))
+    assert d.state is not before and d.s.plan is not None and d.s.plan_times == [0.0]
+    assert before == snapshot
+
+
+def test_a_step_that_raises_halfway_leaves_the_runners_state_unchanged(monkeypatch: pytest.MonkeyPatch) -> None:
+    d = Driver()
+    _start(d, [Goal(action="take_image", region="region_1")], [GoalEvent(at_s=0.0, op="add", goal=GOAL_2)])
+    svc: Service[MissionState] = Service(name="mission", inputs=[], step=d.step, state=d.s)
+    before = svc.state
+    snapshot = copy.deepcopy(before)
+    seen: list[MissionState] = []
+
+    def fail(s: MissionState, *args: Any) -> None:
+        seen.append(s)
+        raise RuntimeError("replanning broke")
+
+    # The plan is taken in, the timed goal event applied, and the replan fails: the step raises
+    # with the plan, the plan times, the goals and the events already changed on its copy.
+    monkeypatch.setattr(dispatch, "request_replan", fail)
+    svc.handle(CaptureBus(uav="uav1"), "planning/plan", _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"])))
+    assert svc.stats.errors == 1
+    assert seen[0].plan is not None and GOAL_2 in seen[0].goals and not seen[0].events  # halfway indeed
+    assert svc.state is before and before == snapshot
+    assert before.plan is None and before.plan_times == [] and len(before.events) == 1

@@ -23,6 +23,7 @@ from harpia.schemas.paths import (
 )
 from harpia.schemas.topics import decode, encode, topic
 from harpia.services.paths.core import make_core
+from harpia.services.paths.selector_file import load_selector
 
 CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "path-output.schema.json"
 
@@ -30,7 +31,7 @@ CONTRACT = Path(__file__).parent.parent / "fixtures" / "contracts" / "path-outpu
 @pytest.fixture(scope="module")
 def core():  # type: ignore[no-untyped-def]
     fmap = resolve_map("campus")
-    step, state = make_core(fmap, DEFAULT_PROFILE, 0)
+    step, state = make_core(fmap, DEFAULT_PROFILE, 0, selector=load_selector())
     return fmap, step, state
 
 
@@ -79,9 +80,22 @@ def test_deterministic_payloads(core) -> None:  # type: ignore[no-untyped-def]
     req = RouteRequest(req_id=3, origin=geo(fmap, "base_2"), dest=geo(fmap, "region_5"), seed=42)
     a = step(st, "paths/request", req, 0.0)[1][0][1]
     b = step(st, "paths/request", req, 0.0)[1][0][1]
+    # The core reads no clock: wall_time_s is the shell's to fill.
+    assert a == b and a.wall_time_s == 0.0
+
+
+def test_the_shell_times_the_step_and_hands_the_core_its_selector(core) -> None:  # type: ignore[no-untyped-def]
+    from harpia.services.mesh.shell import ServiceContext, common_parser
+    from harpia.services.paths.service import build
     from msgspec.structs import replace
 
-    assert replace(a, wall_time_s=0.0) == replace(b, wall_time_s=0.0)
+    fmap, step, st = core
+    shell_step, shell_st = build(ServiceContext(common_parser("test").parse_args(["--map", "campus"])))
+    assert shell_st.selector is not None and shell_st.selector.classes == st.selector.classes
+    req = RouteRequest(req_id=3, origin=geo(fmap, "base_2"), dest=geo(fmap, "region_5"), seed=42)
+    timed = shell_step(shell_st, "paths/request", req, 0.0)[1][0][1]
+    bare = step(st, "paths/request", req, 0.0)[1][0][1]
+    assert timed.wall_time_s > 0.0 and replace(timed, wall_time_s=0.0) == bare
 
 
 def test_coverage_and_distances(core) -> None:  # type: ignore[no-untyped-def]

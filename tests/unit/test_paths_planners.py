@@ -131,7 +131,7 @@ def test_selector_model_is_data_and_answers_with_a_known_planner() -> None:
     cm = collision_model(resolve_map("campus"))
     o, d = cm.fmap.location("base_1"), cm.fmap.location("region_3")
     # Its speed (target < 1 ms a query) is no test's business: a loaded machine fails any bound.
-    choices = {selector.choose(cm, o, d, 50.0) for _ in range(3)}
+    choices = {selector.choose(m, cm, o, d, 50.0) for _ in range(3)}
     assert len(choices) == 1 and choices <= set(m.classes)  # one answer, a known planner
 
 

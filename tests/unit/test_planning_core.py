@@ -5,17 +5,20 @@ from __future__ import annotations
 import msgspec
 from harpia.bench.synthetic import generated_problem, line_problem
 from harpia.schemas.goals import Goal
-from harpia.schemas.planning import DroneState, Plan, PlanFailure
+from harpia.schemas.planning import DroneState, Plan, PlanFailure, PlanningProblem
 from harpia.schemas.topics import decoder, encode, topic
 from harpia.services.mesh.memory import MemoryBus, MemoryHub
 from harpia.services.mesh.runner import Service
 from harpia.services.planning.core import make_core
+from harpia.services.planning.engines import Engines, External
+from harpia.services.planning.runtime import WallClock, live_engines, timed
 
+ENGINES = live_engines(WallClock())
 XS = {"base_1": 0.0, "region_1": 1000.0, "region_2": 2000.0}
 
 
 def test_plan_then_same_replan_then_changed_replan() -> None:
-    step, st = make_core()
+    step, st = make_core(ENGINES)
     p = generated_problem(3, 4)
     st, out = step(st, "planning/problem", p, 12.0)
     [(name, plan)] = out
@@ -32,7 +35,7 @@ def test_plan_then_same_replan_then_changed_replan() -> None:
 
 
 def test_failures_are_published_and_other_topics_ignored() -> None:
-    step, st = make_core()
+    step, st = make_core(ENGINES)
     far = line_problem({"base_1": 0.0, "region_1": 90000.0}, [Goal(action="take_image", region="region_1")])
     st, [(name, fail)] = step(st, "planning/problem", far, 1.0)
     assert name == "planning/plan" and isinstance(fail, PlanFailure) and fail.kind == "infeasible"
@@ -47,7 +50,7 @@ def test_replan_results_survive_the_wire_and_replay_equal() -> None:
     p = line_problem(XS, [Goal(action="take_image", region="region_2")], state=st_run)
     runs = []
     for _ in range(2):
-        step, st = make_core()
+        step, st = make_core(ENGINES)
         _, [(_, plan)] = step(st, "planning/problem", p, 3.0)
         back = decoder(topic("planning/plan")).decode(encode(plan))
         assert back == plan
@@ -59,10 +62,38 @@ def test_core_runs_in_the_service_runner_on_a_memory_bus() -> None:
     hub = MemoryHub()
     bus = MemoryBus(hub)
     bus.subscribe(topic("planning/plan"))
-    step, st = make_core()
+    step, st = make_core(ENGINES)
     svc = Service(name="planning", inputs=["planning/problem"], step=step, state=st)
     svc.handle(bus, "planning/problem", generated_problem(4, 2))
     assert svc.stats.published == 1 and svc.stats.errors == 0
     env = bus.recv(0.1)
     assert env is not None
     assert isinstance(decoder(topic("planning/plan")).decode(env.payload), Plan)
+
+
+def test_the_core_calls_only_the_engines_it_is_given() -> None:
+    """A fast search that finds nothing sends auto to the external engine, flagged as a fallback
+    (the adapter, not the core, turns that into what is left of the wall-clock cap)."""
+    calls: list[tuple[str, float, bool]] = []
+
+    def external(problem: PlanningProblem, engine: str, time_cap_s: float, *, fallback: bool = False) -> External:
+        calls.append((engine, time_cap_s, fallback))
+        return External("no_plan", [], "stand-in")
+
+    step, st = make_core(Engines(fast=lambda inst: None, external=external), time_cap_s=7.0)
+    st, [(_, fail)] = step(st, "planning/problem", generated_problem(3, 2), 1.0)
+    assert isinstance(fail, PlanFailure) and fail.kind == "no_plan" and fail.reason == "tamer: stand-in"
+    assert calls == [("tamer", 7.0, True)] and fail.wall_plan_time_s == 0.0
+    st, [(_, fail)] = step(
+        st, "planning/problem", msgspec.structs.replace(generated_problem(3, 2), engine="kairos"), 2.0
+    )
+    assert isinstance(fail, PlanFailure) and calls[-1] == ("kairos", 7.0, False)
+
+
+def test_the_shell_stamps_the_wall_time_of_the_step() -> None:
+    clock = WallClock()
+    step, st = make_core(live_engines(clock))
+    _, [(_, plan)] = timed(step, clock)(st, "planning/problem", generated_problem(3, 2), 1.0)
+    _, [(_, bare)] = step(st, "planning/problem", generated_problem(3, 2), 1.0)
+    assert isinstance(plan, Plan) and plan.wall_plan_time_s > 0.0 and bare.wall_plan_time_s == 0.0
+    assert msgspec.structs.replace(plan, wall_plan_time_s=0.0) == bare

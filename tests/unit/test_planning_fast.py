@@ -7,8 +7,8 @@ from harpia.bench.synthetic import generated_problem, line_problem
 from harpia.schemas.goals import Goal
 from harpia.schemas.planning import Distance, DroneState, Plan, PlanFailure, PlanningProblem
 from harpia.services.planning import fast
-from harpia.services.planning.portfolio import solve
 from harpia.services.planning.problem import instance
+from harpia.services.planning.runtime import solve
 
 XS = {"base_1": 0.0, "region_1": 1000.0, "region_2": 2000.0, "region_3": 2600.0, "base_2": 3000.0}
 

@@ -9,10 +9,10 @@ import pytest
 from harpia.bench.synthetic import generated_problem
 from harpia.schemas.planning import Plan
 from harpia.services.planning import fast, validate
-from harpia.services.planning.fast import Domain, Op, S, Succ
+from harpia.services.planning.fast import Domain, Op, SearchState, Successor
 from harpia.services.planning.model import build
-from harpia.services.planning.portfolio import solve
 from harpia.services.planning.problem import Instance, instance
+from harpia.services.planning.runtime import solve
 from harpia.services.planning.validate import Timed, check, exact_schedule, up_plan
 from unified_planning.engines.plan_validator import TimeTriggeredPlanValidator
 from unified_planning.engines.results import ValidationResultStatus
@@ -21,9 +21,9 @@ from unified_planning.io import PDDLWriter
 CASES = [(1, 3, 1.0), (2, 5, 0.7), (3, 6, 0.5), (7, 6, 1.0), (11, 4, 0.5)]
 
 
-def reference_successors(d: Domain, s: S) -> list[Succ]:
+def reference_successors(d: Domain, s: SearchState) -> list[Successor]:
     """Domain.successors before the speed-up: every macro run op by op through Domain.apply."""
-    out: list[Succ] = []
+    out: list[Successor] = []
     if not s.left:
         d._finish(s, out)
         return out
@@ -34,9 +34,9 @@ def reference_successors(d: Domain, s: S) -> list[Succ]:
             d._add(s, (task,), out)
         else:
             d._add(s, (("go_to", r), task), out)
-        for b in d.i.bases:
+        for b in d.inst.bases:
             pres: list[tuple[Op, ...]] = [() if (s.loc == b and s.landed) else (("go_to_base", b),)]
-            if s.landed and s.loc in d.i.bases and s.loc != b and s.battery < 100.0:
+            if s.landed and s.loc in d.inst.bases and s.loc != b and s.battery < 100.0:
                 pres.append((("recharge",), ("go_to_base", b)))
             for pre in pres:
                 r0 = d._run(s, pre)
@@ -47,31 +47,31 @@ def reference_successors(d: Domain, s: S) -> list[Succ]:
     return out
 
 
-def reference_h(d: Domain, s: S) -> float:
+def reference_h(d: Domain, s: SearchState) -> float:
     """Domain.h before its battery-free part was cached."""
     if not s.left:
         return d.h(s)
     work, entry, n_spray, need, images, _ = d._left_info(s.left)
-    here = d.climb if s.landed else 0.0
+    here = d.climb_s if s.landed else 0.0
     travel = 0.0
     for r, m in entry:
         if r == s.loc and not s.landed:
             continue
-        tt = d.t.get((s.loc, r))
+        tt = d.flight_s.get((s.loc, r))
         travel += m if tt is None else min(m, tt + here)
-    fly = work + travel + d.end_in + (d.climb if s.landed else 0.0)
-    extra = max(0.0, d.rate * fly - (s.battery - d.i.base_margin)) / d.i.recharge
+    fly = work + travel + d.end_entry_s + (d.climb_s if s.landed else 0.0)
+    extra = max(0.0, d.discharge_pct_s * fly - (s.battery - d.inst.base_margin)) / d.inst.recharge
     if n_spray:
         usable = s.loads if s.agent in need else 0
         by_agents = len(need) - (1 if s.loads > 0 and s.agent in need else 0)
-        by_loads = math.ceil(max(0, n_spray - usable) / d.cap)
-        extra += max(by_agents, by_loads) * d.i.refill_s
+        by_loads = math.ceil(max(0, n_spray - usable) / d.tank_capacity)
+        extra += max(by_agents, by_loads) * d.inst.refill_s
     if images and not s.clean:
-        extra += d.i.clean_s
+        extra += d.inst.clean_s
     return float(fly + extra)
 
 
-def states(inst: Instance, limit: int = 300) -> list[S]:
+def states(inst: Instance, limit: int = 300) -> list[SearchState]:
     """States the search meets: breadth first from the start, through every macro."""
     d = Domain(inst)
     seen, todo = [fast.initial_state(inst)], [fast.initial_state(inst)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from typing import Any
 
@@ -24,7 +25,10 @@ from harpia.schemas.vehicle import (
     ReturnToBase,
     Takeoff,
 )
-from harpia.services.vehicle.core import encode_all, make_core
+from harpia.services.mesh.capture import CaptureBus
+from harpia.services.mesh.runner import Service
+from harpia.services.vehicle import core as vcore
+from harpia.services.vehicle.core import VehicleState, encode_all, make_core
 from harpia.services.vehicle.wind import WindConfig
 
 FARM = resolve_map("farm")
@@ -242,3 +246,57 @@ def test_violation_when_wind_beats_the_drone() -> None:
     v = [m for _, m in d.log if isinstance(m, GeofenceViolation)]
     assert v, "the drone should have been blown across a zone or the boundary"
     assert v[0].zone in ("zone_p_1", "zone_p_2", "boundary")
+
+
+def _view(st: VehicleState) -> Any:
+    """Everything a command can change, by value: the scalars, the body, the wind and GPS
+    generators' states, the geofence's exact-test cache, the pending events."""
+    sim = st.sim
+    parts = {"fmap", "profile", "to_wgs84", "body", "wind", "fence", "rng_gps", "out", "reached", "faults"}
+    scalars = {k: v for k, v in vars(sim).items() if k not in parts}
+    w = sim.wind
+    return (
+        st.commands,
+        scalars,
+        dataclasses.astuple(sim.body),
+        (w.ge, w.gn, w.me, w.mn, w.config, w.rng.getstate()),
+        sim.rng_gps.getstate(),
+        (sim.fence._budget, sim.fence._last),
+        (list(sim.out), list(sim.reached), list(sim.faults)),
+    )
+
+
+def _gusty() -> Drone:
+    d = Drone(wind=WindConfig(mean_mps=4.0, dir_deg=90.0, gust_mps=1.5), seed=7)
+    d.airborne()
+    return d
+
+
+def test_a_command_flies_on_a_copy_and_the_old_state_can_fly_it_again() -> None:
+    d = _gusty()
+    before, snapshot = d.state, _view(d.state)
+    cmd = FlyRoute(cmd_id=99, waypoints=[d.geo(0, 300)], speed_mps=5.0)
+    first, out1 = d.step(before, "vehicle/command", cmd, 0.0)
+    second, out2 = d.step(before, "vehicle/command", cmd, 0.0)
+    assert first is not before and first.sim is not before.sim and first.commands == before.commands + 1
+    assert _view(before) == snapshot  # the gusts drawn, the ticks flown: all on the copy
+    assert encode_all(out1) == encode_all(out2) and _view(first) == _view(second)
+
+
+def test_a_command_that_raises_halfway_leaves_the_runners_state_unchanged(monkeypatch: pytest.MonkeyPatch) -> None:
+    d = _gusty()
+    svc: Service[VehicleState] = Service(name="vehicle", inputs=["vehicle/command"], step=d.step, state=d.state)
+    before, snapshot = svc.state, _view(svc.state)
+    real, sims = vcore._telemetry, []
+
+    def telemetry(sim: Any, out: Any) -> None:
+        sims.append(sim)
+        if len(sims) == 3:  # the first periodic sample: ticks flown, battery drawn, wind moved
+            raise RuntimeError("telemetry broke")
+        real(sim, out)
+
+    monkeypatch.setattr(vcore, "_telemetry", telemetry)
+    svc.handle(CaptureBus(uav="uav1"), "vehicle/command", FlyRoute(cmd_id=99, waypoints=[d.geo(0, 300)], speed_mps=5.0))
+    assert svc.stats.errors == 1
+    assert sims[-1].ticks > before.sim.ticks and sims[-1].battery_pct < before.sim.battery_pct  # halfway indeed
+    assert svc.state is before and _view(before) == snapshot

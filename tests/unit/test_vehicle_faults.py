@@ -25,7 +25,7 @@ from harpia.schemas.vehicle import (
     WindChange,
 )
 from harpia.services.vehicle.core import make_core
-from harpia.services.vehicle.faults import load_scenario
+from harpia.services.vehicle.fault_file import load_scenario
 
 FARM = resolve_map("farm")
 

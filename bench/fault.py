@@ -5,7 +5,7 @@
 Decision time: the core's whole step for a query (estimate lookup, network from the per-plan
 cache, inference, decision), median and p99 over the plan's queries; beside it the first query of
 a plan (which builds the network) and the same query answered by pgmpy's VariableElimination.
-Quality: sim.py's missions (health x wind x plans, seeded), flown with this core, the original's
+Quality: fault_sim.py's missions (health x wind x plans, seeded), flown with this core, the original's
 Table 2 rule and a fixed threshold rule; a replan is "unnecessary" when the plan it replaced
 would have landed with the reserve at every base (flown again on the same wind, no decisions).
 """
@@ -27,6 +27,7 @@ from harpia.bench.report import header
 from harpia.schemas.fault import FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import FAULT_QUERY, VEHICLE_TELEMETRY
 from harpia.services.fault.core import make_core
 from harpia.services.fault.network import load_pgmpy, ratio_prior
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
@@ -76,7 +77,7 @@ def time_decisions(n: int, reps: int) -> dict[str, float]:
     step, st = make_core()
     for i in range(100):  # an estimate with airborne data behind it
         m = Telemetry(lon=0, lat=0, alt_m=30, battery_pct=100 - 0.05 * 2 * i, t=2.0 * i, seq=i, mode="mission")
-        st, _ = step(st, "vehicle/telemetry", m, m.t)
+        st, _ = step(st, VEHICLE_TELEMETRY, m, m.t)
     times: list[float] = []
     first: list[float] = []
     qid = 0
@@ -93,7 +94,7 @@ def time_decisions(n: int, reps: int) -> dict[str, float]:
             )
             qid += 1
             t0 = time.perf_counter()
-            st, _ = step(st, "fault/query", q, 200.0)
+            st, _ = step(st, FAULT_QUERY, q, 200.0)
             dt = time.perf_counter() - t0
             (first if i == 0 else times).append(dt)
     # The same network and evidence in pgmpy (the reference engine).

@@ -1,7 +1,7 @@
 """Fault detection against the real vehicle simulator, in process (both pure cores, no mesh).
 
 A shipped map, its first base, its regions as imaging goals; routes from the paths service's
-exact planner (visibility graph) and its survey patterns; sim.py's greedy planner on those route
+exact planner (visibility graph) and its survey patterns; fault_sim.py's greedy planner on those route
 lengths; the vehicle core (stochastic wind, effort, health) flies each action as the mission
 manager would command it (arm, take off, fly the route, survey, return to base and land,
 recharge), and its telemetry feeds the fault core, which is asked before every action.
@@ -26,6 +26,7 @@ from harpia.schemas.planning import PlanAction
 from harpia.schemas.routing.collision import collision_model
 from harpia.schemas.routing.route import NoRoute
 from harpia.schemas.telemetry import Telemetry, VehicleStatus
+from harpia.schemas.topics import FAULT_DECISION, FAULT_QUERY, VEHICLE_COMMAND, VEHICLE_REPLY, VEHICLE_TELEMETRY
 from harpia.schemas.vehicle import Arm, CommandAck, FlyRoute, Recharge, ReturnToBase, Takeoff, VehicleReply
 from harpia.services.fault.core import FaultParams, make_core
 from harpia.services.fault.estimator import EstimatorParams
@@ -138,11 +139,11 @@ class Loop:
     def command(self, cmd: Any) -> tuple[bool, str]:
         cmd = msgspec.structs.replace(cmd, cmd_id=self.cmd_id)
         self.cmd_id += 1
-        self.vst, out = self.vstep(self.vst, "vehicle/command", cmd, 0.0)
+        self.vst, out = self.vstep(self.vst, VEHICLE_COMMAND, cmd, 0.0)
         ok, why = False, "no reply"
         for topic, m in out:
             # The vehicle core's outputs are typed as bare Structs; the topic fixes what they are.
-            if topic == "vehicle/telemetry":
+            if topic == VEHICLE_TELEMETRY:
                 tm = msgspec.structs.replace(cast(VehicleStatus, m), seq=self.seq)
                 self.seq += 1
                 self.fst, _ = self.fstep(self.fst, topic, tm, tm.t)
@@ -151,7 +152,7 @@ class Loop:
                     self.min_pct = min(self.min_pct, tm.battery_pct)
                 elif getattr(tm, "kind", "") == "failsafe":
                     self.failsafe = True
-            elif topic == "vehicle/reply":
+            elif topic == VEHICLE_REPLY:
                 reply = cast(VehicleReply, m)
                 if isinstance(reply, CommandAck):
                     if not reply.accepted:
@@ -200,8 +201,8 @@ class Loop:
         )
 
     def query(self, q: FaultQuery) -> FaultDecision:
-        self.fst, out = self.fstep(self.fst, "fault/query", q, q.t)
-        ds = [m for n, m in out if n == "fault/decision"]
+        self.fst, out = self.fstep(self.fst, FAULT_QUERY, q, q.t)
+        ds = [m for n, m in out if n == FAULT_DECISION]
         assert len(ds) == 1 and isinstance(ds[0], FaultDecision), out
         return ds[0]
 

@@ -17,6 +17,7 @@ import numpy as np
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.planning import PlanAction
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import FAULT_DECISION, FAULT_QUERY, VEHICLE_TELEMETRY
 from harpia.services.fault.core import FaultParams, FaultState, make_core
 from harpia.services.fault.table2 import table2
 
@@ -148,11 +149,11 @@ def bn_rule(
     box: list[FaultState] = [st0]
 
     def on_tel(m: Telemetry) -> None:
-        box[0], _ = step(box[0], "vehicle/telemetry", m, m.t)
+        box[0], _ = step(box[0], VEHICLE_TELEMETRY, m, m.t)
 
     def on_query(q: FaultQuery) -> FaultDecision:
-        box[0], out = step(box[0], "fault/query", q, q.t)
-        ds = [m for n, m in out if n == "fault/decision"]
+        box[0], out = step(box[0], FAULT_QUERY, q, q.t)
+        ds = [m for n, m in out if n == FAULT_DECISION]
         assert len(ds) == 1, out
         d = ds[0]
         assert isinstance(d, FaultDecision)

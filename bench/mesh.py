@@ -35,6 +35,7 @@ from harpia.deploy.config import LauncherConfig, load_config, parse_config
 from harpia.deploy.launcher import Launcher
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import HarpiaError
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_REPLY
 from harpia.schemas.vehicle import Arm
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
@@ -103,7 +104,7 @@ class RawClient:
 # ---- measurements ------------------------------------------------------------------------------
 def round_trips_ours(bus: ZenohBus, n: int, start_id: int) -> list[float]:
     out = []
-    cmd = reg.topic("vehicle/command")
+    cmd = reg.topic(VEHICLE_COMMAND)
     for i in range(start_id, start_id + n):
         t0 = time.perf_counter()
         bus.publish(cmd, Arm(cmd_id=i))
@@ -159,7 +160,7 @@ def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dic
             service_process([*raw_cmd, "--loop"], tmp / "rawloop.log"),
             ZenohBus(endpoint=ep) as bus,
         ):
-            bus.subscribe(reg.topic("vehicle/reply"))
+            bus.subscribe(reg.topic(VEHICLE_REPLY))
             if bus.wait_for({"uav1/bench", "bench/raw", "bench/rawloop"}, 15.0):
                 raise HarpiaError("echo processes did not come up")
             raws = {"raw": RawClient(ep, "raw"), "rawloop": RawClient(ep, "rawloop")}
@@ -179,7 +180,7 @@ def bench_round_trip(rounds: int, per_round: int, n_tput: int, tmp: Path) -> dic
                     lat["raw"] += b
                     lat["rawloop"] += round_trips_raw(raws["rawloop"], payload, per_round)
                     ratios.append(percentile(a, 50) / percentile(b, 50))
-                cmd = reg.topic("vehicle/command")
+                cmd = reg.topic(VEHICLE_COMMAND)
                 tput: dict[str, list[float]] = {k: [] for k in lat}
                 for _ in range(3):
                     tput["ours"].append(

@@ -10,7 +10,7 @@ gives comparable ratios:
    published vs written counts (nothing may be dropped), and the rate the recorder sustained
    (messages over the wall time from its first to its last received message).
 
-Target (issue 2): >= 50,000 msg/s of 200 B messages, never a dropped message.
+Target: >= 50,000 msg/s of 200 B messages, never a dropped message.
 """
 
 from __future__ import annotations
@@ -36,13 +36,14 @@ from harpia.replay.writer import RecordingWriter
 from harpia.schemas import topics as reg
 from harpia.schemas.mission import ActionFeedback
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import MISSION_DISPATCH, VEHICLE_TELEMETRY
 from harpia.services.mesh.bus import Envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 TARGET = 50_000
 SIZE = 200
-KEY = reg.topic("mission/dispatch").key("uav1")
-TEL_KEY = reg.topic("vehicle/telemetry").key("uav1")
+KEY = reg.topic(MISSION_DISPATCH).key("uav1")
+TEL_KEY = reg.topic(VEHICLE_TELEMETRY).key("uav1")
 
 
 def feedback_payload(i: int, size: int = SIZE) -> bytes:

@@ -32,6 +32,7 @@ from harpia.bench.report import header
 from harpia.deploy.secure.gen_configs import generate
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_REPLY
 from harpia.schemas.vehicle import Arm, CommandAck
 from harpia.services.mesh.bus import decode_envelope
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
@@ -118,10 +119,10 @@ def measure(rounds: int, n: int, opens: int) -> dict[str, dict[str, float]]:
         sides = _setup(stack, Path(d))
         buses = {s.name: stack.enter_context(s.bus()) for s in sides}
         for s in sides:
-            buses[s.name].subscribe(reg.topic("vehicle/reply"))
+            buses[s.name].subscribe(reg.topic(VEHICLE_REPLY))
             if buses[s.name].wait_for({"uav1/vehicle"}, timeout=15.0):
                 raise MeshError(f"{s.name}: the echo service did not come up")
-        cmd = reg.topic("vehicle/command")
+        cmd = reg.topic(VEHICLE_COMMAND)
         for r in range(rounds):
             for s in sides:
                 bus = buses[s.name]

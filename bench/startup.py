@@ -34,6 +34,7 @@ import msgspec
 from harpia.bench.report import header
 from harpia.deploy import registry
 from harpia.schemas.planning import PlanningProblem
+from harpia.schemas.topics import PLANNING_PLAN, PLANNING_PROBLEM
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 # The 6-goal farm mission of the plan and service figures: surveys and sprays spread over the
@@ -135,7 +136,7 @@ def _service_runs(
             live.set()
 
     with router() as ep, ZenohBus(endpoint=ep) as bus:
-        bus.subscribe(topic("planning/plan"))
+        bus.subscribe(topic(PLANNING_PLAN))
         bus.watch_liveliness(on_token, "uav1/*")
         cmd = [sys.executable, "-m", registry.get("planning").module, "--endpoint", ep, "--max-seconds", "300"]
         for i in range(runs):
@@ -147,14 +148,14 @@ def _service_runs(
                     raise RuntimeError("planning service did not come up")
                 t_ready = seen_at[0]
                 pid = f"startup-bench-{i}"
-                bus.publish(topic("planning/problem"), msgspec.structs.replace(problem, problem_id=pid))
+                bus.publish(topic(PLANNING_PROBLEM), msgspec.structs.replace(problem, problem_id=pid))
                 plan = None
                 deadline = time.monotonic() + TIMEOUT_S
                 while plan is None and time.monotonic() < deadline:
                     got = bus.recv(0.05)
                     if got is None:
                         continue
-                    msg = decode(topic("planning/plan"), got.payload)
+                    msg = decode(topic(PLANNING_PLAN), got.payload)
                     if getattr(msg, "problem_id", "") == pid:
                         plan = msg
                 t_plan = time.perf_counter()

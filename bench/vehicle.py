@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_TELEMETRY
+
 os.environ["MAVLINK20"] = "1"
 
 import argparse
@@ -60,7 +62,7 @@ def bench_alone(fmap: FarmMap, wind: WindConfig, repeat: int) -> dict[str, float
         t0 = time.perf_counter()
         n = 0
         for c in long_flight(fmap, 5):
-            st, out = step(st, "vehicle/command", c, 0.0)
+            st, out = step(st, VEHICLE_COMMAND, c, 0.0)
             n += len(out)
         walls.append(time.perf_counter() - t0)
         sim_s, msgs = st.sim.t, n
@@ -79,7 +81,7 @@ def bench_mesh(fmap: FarmMap, tmp: Path) -> dict[str, float]:
             tel = 0
             last_t = 0.0
             for c in long_flight(fmap, 5):
-                bus.publish(reg.topic("vehicle/command"), c)
+                bus.publish(reg.topic(VEHICLE_COMMAND), c)
                 deadline = time.monotonic() + 60
                 while time.monotonic() < deadline:
                     env = bus.recv(0.5)
@@ -204,7 +206,7 @@ def bench_bridge(tmp: Path) -> dict[str, float]:
             service_process(br, tmp / "bridge.log"),
             ZenohBus(endpoint=ep) as bus,
         ):
-            bus.subscribe(reg.topic("vehicle/telemetry"))
+            bus.subscribe(reg.topic(VEHICLE_TELEMETRY))
             got: list[float] = []
 
             def first() -> bool:

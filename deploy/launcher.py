@@ -30,7 +30,7 @@ from typing import IO, Any, Literal
 from harpia.deploy.config import LauncherConfig, ServiceSpec, load_config
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.mission import LogMessage
-from harpia.schemas.topics import topic
+from harpia.schemas.topics import LOG, topic
 from harpia.services.mesh.argparsing import ArgParser, guarded
 from harpia.services.mesh.outpaths import check_outputs, make_out_dir, writing_below
 from harpia.services.mesh.zenoh_bus import ZenohBus
@@ -348,7 +348,7 @@ class Launcher:
         self._log_seq += 1
         msg = LogMessage(level=level, service="launcher", text=text, uav=bus.uav, seq=self._log_seq)
         with contextlib.suppress(Exception):  # the mesh may be going down; stderr has the line
-            bus.publish(topic("log"), msg)
+            bus.publish(topic(LOG), msg)
 
 
 def _check_free(ep: str) -> None:

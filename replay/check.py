@@ -27,7 +27,7 @@ from harpia.replay.environment import RECORD as ENV_RECORD
 from harpia.replay.environment import differences, environment
 from harpia.replay.reader import Recorded, Recording, read_recording
 from harpia.schemas.errors import InputError
-from harpia.schemas.topics import BY_NAME
+from harpia.schemas.topics import BY_NAME, VEHICLE_REPLY, VEHICLE_TELEMETRY
 from harpia.services.mesh.bus import Envelope
 from harpia.services.mesh.capture import CaptureBus
 from harpia.services.mesh.runner import Service
@@ -39,7 +39,7 @@ SERVICES: tuple[str, ...] = registry.core_services()
 # Topics a live vehicle streams on its own clock: with the MAVLink bridge in the vehicle's place
 # (listed as `bridge` in the metadata), they reach each service interleaved with its other
 # inputs in an order the recorder cannot see, so a core fed by them is not replayable.
-LIVE_VEHICLE_TOPICS = frozenset({"vehicle/telemetry", "vehicle/reply"})
+LIVE_VEHICLE_TOPICS = frozenset({VEHICLE_TELEMETRY, VEHICLE_REPLY})
 BRIDGE = "bridge"
 # The `harpia` metadata record's key holding {name: argv} of every service process (JSON).
 META_RECORD, META_KEY = "harpia", "services"

@@ -13,6 +13,7 @@ from typing import Any
 
 from harpia.replay.reader import Recording
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import VEHICLE_TELEMETRY
 
 SHIPPED_UAV = "uav1"  # the drone the shipped layout's paths name
 
@@ -28,7 +29,7 @@ def for_recording(rec: Recording) -> dict[str, Any]:
     text = json.dumps(shipped()).replace(f'"harpia/{SHIPPED_UAV}/', f'"harpia/{uav}/')
     text = text.replace(f"harpia/{SHIPPED_UAV}/", f"harpia/{uav}/")
     doc: dict[str, Any] = json.loads(text)
-    first = next((m.message for m in rec.select(["vehicle/telemetry"], uav) if isinstance(m.message, Telemetry)), None)
+    first = next((m.message for m in rec.select([VEHICLE_TELEMETRY], uav) if isinstance(m.message, Telemetry)), None)
     if first is not None:
         doc["configById"]["map!harpia"]["center"] = {"lat": first.lat, "lon": first.lon}
     return doc

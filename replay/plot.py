@@ -14,6 +14,7 @@ import msgspec
 from harpia.replay.reader import Recording
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import map_from_geojson
+from harpia.schemas.topics import PATHS_REPLY, VEHICLE_TELEMETRY
 from harpia.services.mesh.outpaths import atomic_path
 
 
@@ -45,11 +46,11 @@ def plot(rec: Recording, out: str) -> str:
     track: list[tuple[float, float]] = []
     battery: list[tuple[float, float]] = []
     for m in rec.messages:
-        if m.topic == "vehicle/telemetry" and b'"telemetry"' in m.payload[:20]:
+        if m.topic == VEHICLE_TELEMETRY and b'"telemetry"' in m.payload[:20]:
             d: dict[str, Any] = msgspec.json.decode(m.payload)
             track.append(fmap.to_local(d["lon"], d["lat"]))
             battery.append((d["t"] / 60.0, d["battery_pct"]))
-        elif m.topic == "paths/reply":
+        elif m.topic == PATHS_REPLY:
             d = msgspec.json.decode(m.payload)
             if d.get("ok") and d.get("waypoints"):
                 pts = [fmap.to_local(w["lon"], w["lat"]) for w in d["waypoints"]]

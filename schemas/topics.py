@@ -18,6 +18,22 @@ from harpia.schemas.planning import PlanningProblem, PlanReply
 from harpia.schemas.telemetry import VehicleStatus
 from harpia.schemas.vehicle import VehicleCommand, VehicleReply
 
+# Topic names (the key suffix after harpia/<uav>/): code names a topic by these constants.
+VEHICLE_TELEMETRY = "vehicle/telemetry"
+VEHICLE_COMMAND = "vehicle/command"
+VEHICLE_REPLY = "vehicle/reply"
+GOALS_REQUEST = "goals/request"
+GOALS_ACCEPTED = "goals/accepted"
+PLANNING_PROBLEM = "planning/problem"
+PLANNING_PLAN = "planning/plan"
+FAULT_QUERY = "fault/query"
+FAULT_DECISION = "fault/decision"
+PATHS_REQUEST = "paths/request"
+PATHS_REPLY = "paths/reply"
+MISSION_DISPATCH = "mission/dispatch"
+MISSION_STATUS = "mission/status"
+LOG = "log"
+
 
 @dataclass(frozen=True)
 class Topic:
@@ -34,20 +50,20 @@ class Topic:
 
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("vehicle/telemetry", VehicleStatus, doc="vehicle -> all: telemetry, geofence violations, events"),
-    Topic("vehicle/command", VehicleCommand, doc="mission -> vehicle"),
-    Topic("vehicle/reply", VehicleReply, doc="vehicle -> mission: acknowledgements and completions"),
-    Topic("goals/request", GoalRequest, doc="operator -> goals: start a mission, add or remove a goal"),
-    Topic("goals/accepted", GoalTopic, doc="goals -> mission, operator: validated changes and answers"),
-    Topic("planning/problem", PlanningProblem, doc="goals, mission -> planning"),
-    Topic("planning/plan", PlanReply, doc="planning -> mission, goals"),
-    Topic("fault/query", FaultQuery, doc="mission -> fault"),
-    Topic("fault/decision", FaultDecision, doc="fault -> mission"),
-    Topic("paths/request", PathsRequest, doc="mission, goals -> paths"),
-    Topic("paths/reply", PathsReply, doc="paths -> mission, goals"),
-    Topic("mission/dispatch", MissionTopic, doc="mission -> all: dispatched actions and their feedback"),
-    Topic("mission/status", StatusTopic, doc="mission -> all: status at each action boundary, final summary"),
-    Topic("log", LogMessage, doc="every service: log lines"),
+    Topic(VEHICLE_TELEMETRY, VehicleStatus, doc="vehicle -> all: telemetry, geofence violations, events"),
+    Topic(VEHICLE_COMMAND, VehicleCommand, doc="mission -> vehicle"),
+    Topic(VEHICLE_REPLY, VehicleReply, doc="vehicle -> mission: acknowledgements and completions"),
+    Topic(GOALS_REQUEST, GoalRequest, doc="operator -> goals: start a mission, add or remove a goal"),
+    Topic(GOALS_ACCEPTED, GoalTopic, doc="goals -> mission, operator: validated changes and answers"),
+    Topic(PLANNING_PROBLEM, PlanningProblem, doc="goals, mission -> planning"),
+    Topic(PLANNING_PLAN, PlanReply, doc="planning -> mission, goals"),
+    Topic(FAULT_QUERY, FaultQuery, doc="mission -> fault"),
+    Topic(FAULT_DECISION, FaultDecision, doc="fault -> mission"),
+    Topic(PATHS_REQUEST, PathsRequest, doc="mission, goals -> paths"),
+    Topic(PATHS_REPLY, PathsReply, doc="paths -> mission, goals"),
+    Topic(MISSION_DISPATCH, MissionTopic, doc="mission -> all: dispatched actions and their feedback"),
+    Topic(MISSION_STATUS, StatusTopic, doc="mission -> all: status at each action boundary, final summary"),
+    Topic(LOG, LogMessage, doc="every service: log lines"),
 )
 
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}

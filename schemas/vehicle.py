@@ -80,7 +80,7 @@ class CommandDone(Message, frozen=True, kw_only=True, tag="done"):
 VehicleReply = CommandAck | CommandDone
 
 
-# --- Fault scenarios (issue 3 §3): data, loaded from TOML/JSON and recorded with the mission ---
+# --- Fault scenarios: data, loaded from TOML/JSON and recorded with the mission ---
 
 _Dur = Annotated[float, msgspec.Meta(ge=0.0, le=1e7)]
 

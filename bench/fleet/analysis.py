@@ -11,6 +11,16 @@ from typing import Any
 
 from harpia.bench.fleet.results import CONTROL, FleetResult, LossReport
 from harpia.bench.stats import percentile
+from harpia.schemas.topics import (
+    FAULT_DECISION,
+    FAULT_QUERY,
+    PATHS_REPLY,
+    PATHS_REQUEST,
+    PLANNING_PLAN,
+    PLANNING_PROBLEM,
+    VEHICLE_COMMAND,
+    VEHICLE_REPLY,
+)
 
 
 def latencies(lines: Iterable[dict[str, Any]]) -> dict[str, list[float]]:
@@ -42,21 +52,21 @@ def latencies(lines: Iterable[dict[str, Any]]) -> dict[str, list[float]]:
 def _identity(topic_name: str, msg: Any) -> tuple[str, Any, bool] | None:
     """(pairing kind, id, is the answer) of a control message; None if it pairs with nothing."""
     kind = type(msg).__name__
-    if topic_name == "fault/query":
+    if topic_name == FAULT_QUERY:
         return ("fault", msg.query_id, False)
-    if topic_name == "fault/decision":
+    if topic_name == FAULT_DECISION:
         return ("fault", msg.query_id, True)
-    if topic_name == "planning/problem":
+    if topic_name == PLANNING_PROBLEM:
         return ("plan", msg.problem_id, False)
-    if topic_name == "planning/plan":
+    if topic_name == PLANNING_PLAN:
         return ("plan", msg.problem_id, True)
-    if topic_name == "paths/request":
+    if topic_name == PATHS_REQUEST:
         return (kind.removesuffix("Request").lower(), msg.req_id, False)
-    if topic_name == "paths/reply":
+    if topic_name == PATHS_REPLY:
         return (kind.removesuffix("Reply").lower(), msg.req_id, True)
-    if topic_name == "vehicle/command":
+    if topic_name == VEHICLE_COMMAND:
         return ("ack", msg.cmd_id, False)
-    if topic_name == "vehicle/reply" and kind == "CommandAck":
+    if topic_name == VEHICLE_REPLY and kind == "CommandAck":
         return ("ack", msg.cmd_id, True)
     return None
 
@@ -84,7 +94,7 @@ def check_recording(path: str) -> LossReport:
         ident = _identity(m.topic, msg)
         if ident is not None:
             (answered if ident[2] else asked)[(ident[0], ident[1])] += 1
-        if m.topic == "vehicle/reply":
+        if m.topic == VEHICLE_REPLY:
             if type(msg).__name__ == "CommandAck" and msg.accepted:
                 cmds_accepted.add(int(msg.cmd_id))
             elif type(msg).__name__ == "CommandDone":

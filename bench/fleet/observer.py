@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 import time
 
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_REPLY
 from harpia.services.mesh.outpaths import atomic_write_text
 from harpia.services.mesh.signals import StopOnSignal
 
 # Key expressions (below harpia/<uav>/) whose arrivals the observer keeps.
-OBSERVED = ("fault/*", "planning/*", "paths/*", "vehicle/command", "vehicle/reply")
+OBSERVED = ("fault/*", "planning/*", "paths/*", VEHICLE_COMMAND, VEHICLE_REPLY)
 
 
 def observe(endpoint: str, out: str, lease_ms: int = 0) -> int:

@@ -27,6 +27,7 @@ from harpia.bench.fleet.results import DroneResult, FleetResult
 from harpia.deploy import registry
 from harpia.schemas.base import EngineName
 from harpia.schemas.errors import MeshError
+from harpia.schemas.topics import GOALS_ACCEPTED, GOALS_REQUEST, MISSION_STATUS
 from harpia.services.mesh.ports import free_port
 
 if TYPE_CHECKING:
@@ -365,13 +366,13 @@ def _fly(
     lch_of = {missions[i].uav: lch for i, lch, _ in launchers}
     with ZenohBus(uav="fleet", endpoint=endpoint, config=conf) as bus:
         for uav in by_uav:
-            bus.subscribe(topic("mission/status"), uav)
-            bus.subscribe(topic("goals/accepted"), uav)
+            bus.subscribe(topic(MISSION_STATUS), uav)
+            bus.subscribe(topic(GOALS_ACCEPTED), uav)
         time.sleep(0.2)  # let the subscriptions reach the router before the starts
         t_start = {}
         for uav, msg in starts.items():
             t_start[uav] = time.monotonic()
-            bus.publish(topic("goals/request"), msg, uav)
+            bus.publish(topic(GOALS_REQUEST), msg, uav)
         t0 = min(t_start.values())
         deadline = t0 + timeout_s
         waiting = set(by_uav)

@@ -8,21 +8,36 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from harpia.schemas.topics import (
+    FAULT_DECISION,
+    FAULT_QUERY,
+    GOALS_ACCEPTED,
+    GOALS_REQUEST,
+    MISSION_DISPATCH,
+    MISSION_STATUS,
+    PATHS_REPLY,
+    PATHS_REQUEST,
+    PLANNING_PLAN,
+    PLANNING_PROBLEM,
+    VEHICLE_COMMAND,
+    VEHICLE_REPLY,
+)
+
 # Control topics: everything the mission's correctness depends on (telemetry and log are checked
 # for gaps too but reported apart: telemetry is a stream, log lines are not control).
 CONTROL = (
-    "vehicle/command",
-    "vehicle/reply",
-    "goals/request",
-    "goals/accepted",
-    "planning/problem",
-    "planning/plan",
-    "fault/query",
-    "fault/decision",
-    "paths/request",
-    "paths/reply",
-    "mission/dispatch",
-    "mission/status",
+    VEHICLE_COMMAND,
+    VEHICLE_REPLY,
+    GOALS_REQUEST,
+    GOALS_ACCEPTED,
+    PLANNING_PROBLEM,
+    PLANNING_PLAN,
+    FAULT_QUERY,
+    FAULT_DECISION,
+    PATHS_REQUEST,
+    PATHS_REPLY,
+    MISSION_DISPATCH,
+    MISSION_STATUS,
 )
 
 

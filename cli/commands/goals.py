@@ -12,7 +12,7 @@ import time
 import msgspec
 from harpia.schemas.errors import InputError, MeshError
 from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove
-from harpia.schemas.topics import topic
+from harpia.schemas.topics import GOALS_ACCEPTED, GOALS_REQUEST, topic
 from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.zenoh_bus import DEFAULT_ENDPOINT
@@ -38,9 +38,9 @@ def _run(a: argparse.Namespace) -> int:
     goal = Goal(action=a.action, region=a.region, agent=a.agent)
     msg: msgspec.Struct = GoalAdd(goal=goal, uav=a.uav) if a.op == "add" else GoalRemove(goal=goal, uav=a.uav)
     with ZenohBus(uav=a.uav, endpoint=a.endpoint, connect_timeout_ms=2000) as bus:
-        bus.subscribe(topic("goals/accepted"))
+        bus.subscribe(topic(GOALS_ACCEPTED))
         time.sleep(0.05)
-        bus.publish(topic("goals/request"), msg)
+        bus.publish(topic(GOALS_REQUEST), msg)
         for ack in receive_until(bus, a.timeout):
             if isinstance(ack, GoalAck):
                 if a.json:

@@ -30,7 +30,7 @@ from harpia.schemas.goals import GoalAck, MissionSpec, MissionStart
 from harpia.schemas.mission import MissionStatus, MissionSummary
 from harpia.schemas.missionfile import load_mission, parse_mission
 from harpia.schemas.paths import PlannerName
-from harpia.schemas.topics import topic
+from harpia.schemas.topics import GOALS_ACCEPTED, GOALS_REQUEST, MISSION_STATUS, topic
 from harpia.services.mesh.argparsing import ArgParser, guarded, print_json
 from harpia.services.mesh.bus import receive_until
 from harpia.services.mesh.outpaths import check_outputs, make_out_dir, os_error, writing_below
@@ -219,18 +219,18 @@ def _fly(
     with Launcher(cfg, log_dir=log_dir) as launcher:
         say(f"mesh up ({len(cfg.services)} services) in {time.monotonic() - t0:.1f} s; mission {spec.name!r}")
         with _operator_bus(args, endpoint) as bus:
-            for name in ("mission/status", "goals/accepted"):
+            for name in (MISSION_STATUS, GOALS_ACCEPTED):
                 bus.subscribe(topic(name))
             time.sleep(0.05)  # let the subscriptions reach the router before the start
             bus.publish(
-                topic("goals/request"),
+                topic(GOALS_REQUEST),
                 MissionStart(mission=spec, assumed_health=args.assumed_health, engine=args.engine, uav=args.uav),
             )
             if on_started is not None:
                 on_started(launcher)  # tests: e.g. kill a service while the mission flies
             summary = _wait(bus, args.timeout, say)
             if summary is not None:
-                _wait_recorded(bus, args.uav, "mission/status", summary.seq + 1, 10.0)
+                _wait_recorded(bus, args.uav, MISSION_STATUS, summary.seq + 1, 10.0)
         memory = peak_rss_mb(launcher.pids())
         restarts = {k: v for k, v in launcher.restarts().items() if v}
     wall = time.monotonic() - t0

@@ -43,9 +43,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia sim") -> int:
     args = ap.parse_args(list(argv) if argv is not None else None)
 
     def body() -> int:
-        from harpia.services.vehicle.mavlink_link import open_link, parse_key
-        from harpia.services.vehicle.mavsim import MavVehicle
-        from harpia.services.vehicle.sim import TICKS_PER_S, make_sim
+        from harpia.services.vehicle.mavlink_common import open_link, parse_key
+        from harpia.services.vehicle.mavlink_vehicle import MavVehicle
+        from harpia.services.vehicle.simulator import TICKS_PER_S, make_sim
 
         fmap = resolve_map(args.map)
         profile = load_profile(args.drone)

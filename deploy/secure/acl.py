@@ -17,6 +17,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from harpia.schemas.topics import (
+    FAULT_DECISION,
+    FAULT_QUERY,
+    GOALS_ACCEPTED,
+    GOALS_REQUEST,
+    LOG,
+    MISSION_DISPATCH,
+    MISSION_STATUS,
+    PATHS_REPLY,
+    PATHS_REQUEST,
+    PLANNING_PLAN,
+    PLANNING_PROBLEM,
+    VEHICLE_COMMAND,
+    VEHICLE_REPLY,
+    VEHICLE_TELEMETRY,
+)
+
 LIVE = "harpia/@live"
 ADV = "harpia/**/@adv/**"  # every advanced publisher's and subscriber's own keys
 
@@ -45,43 +62,43 @@ class Identity:
 IDENTITIES: tuple[Identity, ...] = (
     Identity(
         "vehicle",
-        ("vehicle/telemetry", "vehicle/reply", "log"),
+        (VEHICLE_TELEMETRY, VEHICLE_REPLY, LOG),
         True,
         "only the vehicle reports telemetry and answers commands: nobody can fake its position or an ack",
     ),
     Identity(
         "mission",
         (
-            "vehicle/command",
-            "planning/problem",
-            "fault/query",
-            "paths/request",
-            "mission/dispatch",
-            "mission/status",
-            "log",
+            VEHICLE_COMMAND,
+            PLANNING_PROBLEM,
+            FAULT_QUERY,
+            PATHS_REQUEST,
+            MISSION_DISPATCH,
+            MISSION_STATUS,
+            LOG,
         ),
         True,
         "only the mission manager commands the drone and dispatches actions",
     ),
     Identity(
         "goals",
-        ("goals/accepted", "planning/problem", "paths/request", "log"),
+        (GOALS_ACCEPTED, PLANNING_PROBLEM, PATHS_REQUEST, LOG),
         True,
         "the goal manager validates operator requests and asks for the first plan and route table",
     ),
-    Identity("planning", ("planning/plan", "log"), True, "only the task planner answers with plans"),
-    Identity("paths", ("paths/reply", "log"), True, "only the path planner answers with routes"),
-    Identity("fault", ("fault/decision", "log"), True, "only the fault detector decides on faults"),
-    Identity("recorder", ("log",), True, "the recorder reads everything and writes nothing but its log"),
+    Identity("planning", (PLANNING_PLAN, LOG), True, "only the task planner answers with plans"),
+    Identity("paths", (PATHS_REPLY, LOG), True, "only the path planner answers with routes"),
+    Identity("fault", (FAULT_DECISION, LOG), True, "only the fault detector decides on faults"),
+    Identity("recorder", (LOG,), True, "the recorder reads everything and writes nothing but its log"),
     Identity(
         "operator",
-        ("goals/request",),
+        (GOALS_REQUEST,),
         False,
         "an operator (harpia run / harpia goals) may only ask the goal manager, never the drone",
     ),
     Identity(
         "launcher",
-        ("log",),
+        (LOG,),
         False,
         "the launcher watches liveliness and logs restarts; it sends no mission traffic",
     ),

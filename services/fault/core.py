@@ -28,6 +28,7 @@ from typing import Any, Literal
 from harpia.schemas.fault import FaultDecision, FaultQuery
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import FAULT_DECISION, FAULT_QUERY, LOG, VEHICLE_TELEMETRY
 from harpia.services.fault import estimator as est_mod
 from harpia.services.fault.estimator import (
     ActionEstimate,
@@ -92,17 +93,17 @@ def make_core(params: FaultParams | None = None) -> tuple[StepFn[FaultState], Fa
 
 
 def step(state: FaultState, topic_name: str, msg: Any, now: float) -> tuple[FaultState, Out]:
-    if topic_name == "vehicle/telemetry":
+    if topic_name == VEHICLE_TELEMETRY:
         state = _on_telemetry(state, msg)
         return _release(state, now)
-    if topic_name == "fault/query" and isinstance(msg, FaultQuery):
+    if topic_name == FAULT_QUERY and isinstance(msg, FaultQuery):
         out: Out = []
         pending = (*state.pending, msg)
         if len(pending) > state.params.max_pending:
             dropped, pending = pending[0], pending[1:]
             out.append(
                 (
-                    "log",
+                    LOG,
                     LogMessage(
                         level="warning",
                         service="fault",
@@ -131,7 +132,7 @@ def _release(state: FaultState, now: float) -> tuple[FaultState, Out]:
     while state.pending and state.pending[0].telemetry_seq <= state.last_seq:
         q, rest = state.pending[0], state.pending[1:]
         state, d = decide(replace(state, pending=rest), q, now)
-        out.append(("fault/decision", d))
+        out.append((FAULT_DECISION, d))
     return state, out
 
 

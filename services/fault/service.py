@@ -11,12 +11,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import msgspec
+from harpia.schemas.topics import FAULT_DECISION, FAULT_QUERY, VEHICLE_TELEMETRY
 from harpia.services.fault.core import FaultParams, FaultState, make_core
 from harpia.services.fault.estimator import EstimatorParams
 from harpia.services.mesh.runner import Out, StepFn
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
-INPUTS = ("vehicle/telemetry", "fault/query")
+INPUTS = (VEHICLE_TELEMETRY, FAULT_QUERY)
 
 
 def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
@@ -27,11 +28,10 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     def timed(st: FaultState, topic_name: str, msg: Any, now: float) -> tuple[FaultState, Out]:
         t0 = time.perf_counter()
         st, out = core_step(st, topic_name, msg, now)
-        if any(name == "fault/decision" for name, _ in out):
-            wall = (time.perf_counter() - t0) / sum(1 for name, _ in out if name == "fault/decision")
+        if any(name == FAULT_DECISION for name, _ in out):
+            wall = (time.perf_counter() - t0) / sum(1 for name, _ in out if name == FAULT_DECISION)
             out = [
-                (n, msgspec.structs.replace(m, wall_decision_time_s=wall) if n == "fault/decision" else m)
-                for n, m in out
+                (n, msgspec.structs.replace(m, wall_decision_time_s=wall) if n == FAULT_DECISION else m) for n, m in out
             ]
         return st, out
 

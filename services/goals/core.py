@@ -23,6 +23,7 @@ from harpia.schemas.mission import LogMessage, MissionSummary
 from harpia.schemas.missionfile import check_goal, check_mission
 from harpia.schemas.paths import DistanceReply, DistanceRequest
 from harpia.schemas.planning import DroneState, PlanningProblem
+from harpia.schemas.topics import GOALS_ACCEPTED, LOG, PATHS_REQUEST, PLANNING_PROBLEM
 from harpia.services.mesh.runner import LogLevel, Out
 
 
@@ -43,11 +44,11 @@ def make_core(fmap: FarmMap, profile: DroneProfile) -> tuple[Any, GoalsState]:
 
 
 def _log(level: LogLevel, text: str) -> tuple[str, msgspec.Struct]:
-    return ("log", LogMessage(level=level, service="goals", text=text))
+    return (LOG, LogMessage(level=level, service="goals", text=text))
 
 
 def _ack(ok: bool, reason: str, goals: tuple[Goal, ...]) -> tuple[str, msgspec.Struct]:
-    return ("goals/accepted", GoalAck(accepted=ok, reason=reason, goals=list(goals)))
+    return (GOALS_ACCEPTED, GoalAck(accepted=ok, reason=reason, goals=list(goals)))
 
 
 def initial_problem(s: GoalsState, start: MissionStart, spec: MissionSpec, reply: DistanceReply) -> PlanningProblem:
@@ -82,7 +83,7 @@ def step(s: GoalsState, topic: str, msg: Any, now: float) -> tuple[GoalsState, O
             return s, out
         n = s.requests + 1
         s = replace(s, spec=spec, start=msg, goals=tuple(spec.goals), requests=n, expect_req=n)
-        out.append(("paths/request", DistanceRequest(req_id=s.expect_req)))
+        out.append((PATHS_REQUEST, DistanceRequest(req_id=s.expect_req)))
         out.append(_log("info", f"mission {spec.name!r} accepted: {len(spec.goals)} goals; asking for route lengths"))
     elif isinstance(msg, DistanceReply) and msg.req_id == s.expect_req and s.spec and s.start:
         spec, start = s.spec, s.start
@@ -90,7 +91,7 @@ def step(s: GoalsState, topic: str, msg: Any, now: float) -> tuple[GoalsState, O
         if not msg.ok:
             out.append(_ack(False, f"route lengths unavailable: {msg.reason}", s.goals))
             return s, out
-        out.append(("planning/problem", initial_problem(s, start, spec, msg)))
+        out.append((PLANNING_PROBLEM, initial_problem(s, start, spec, msg)))
         out.append(_ack(True, "mission started", s.goals))
     elif isinstance(msg, GoalAdd | GoalRemove):
         s, changed = _change(s, msg)
@@ -123,6 +124,6 @@ def _change(s: GoalsState, m: GoalAdd | GoalRemove) -> tuple[GoalsState, Out]:
         fwd = GoalRemove(goal=g)
     s = replace(s, goals=goals)
     return s, [
-        ("goals/accepted", fwd),
+        (GOALS_ACCEPTED, fwd),
         _ack(True, f"{'added' if isinstance(m, GoalAdd) else 'removed'} {g.action} {g.region}", s.goals),
     ]

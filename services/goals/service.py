@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from harpia.schemas.topics import GOALS_REQUEST, MISSION_STATUS, PATHS_REPLY
 from harpia.services.goals.core import make_core
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
-INPUTS = ("goals/request", "paths/reply", "mission/status")
+INPUTS = (GOALS_REQUEST, PATHS_REPLY, MISSION_STATUS)
 
 
 def build(ctx: ServiceContext) -> tuple[Any, Any]:

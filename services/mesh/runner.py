@@ -21,7 +21,7 @@ from typing import Any, Generic, Literal, TypeVar
 
 import msgspec
 from harpia.schemas.mission import LogMessage
-from harpia.schemas.topics import BY_NAME, topic
+from harpia.schemas.topics import BY_NAME, LOG, topic
 from harpia.services.mesh.bus import Bus, DecodeFailure, Envelope, decode_envelope
 from harpia.services.mesh.clock import SimClock
 from harpia.services.mesh.signals import StopOnSignal
@@ -64,8 +64,8 @@ class Service(Generic[S]):
         return msgspec.structs.replace(msg, seq=n, uav=uav, src=self.name)
 
     def log(self, bus: Bus, level: LogLevel, text: str) -> None:
-        msg = self.stamp("log", LogMessage(level=level, service=self.name, text=text), bus.uav)
-        bus.publish(topic("log"), msg)
+        msg = self.stamp(LOG, LogMessage(level=level, service=self.name, text=text), bus.uav)
+        bus.publish(topic(LOG), msg)
         print(f"[{self.name}] {level}: {text}", file=sys.stderr, flush=True)
 
     def handle(self, bus: Bus, topic_name: str, msg: Any) -> None:

@@ -127,8 +127,8 @@ def serve(
 
 def exit_fast(code: int) -> NoReturn:
     """End a service process once its session is closed and its files are finished, without the
-    interpreter's teardown: with unified-planning or pgmpy loaded that teardown alone takes 1–3 s
-    on this machine, past the launcher's 2 s stop deadline (it then SIGKILLs the process)."""
+    interpreter's teardown: with unified-planning or pgmpy loaded that teardown alone takes 1–3 s,
+    past the launcher's 2 s stop deadline (it then SIGKILLs the process)."""
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -14,6 +14,7 @@ from harpia.schemas.goals import Goal, GoalAdd
 from harpia.schemas.mission import ActionDispatch, ActionFeedback
 from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.planning import PlanAction
+from harpia.schemas.topics import FAULT_QUERY, MISSION_DISPATCH, PATHS_REQUEST, VEHICLE_COMMAND
 from harpia.schemas.vehicle import (
     Arm,
     CleanCamera,
@@ -97,7 +98,7 @@ def _ask_fault(s: MissionState, remaining: list[PlanAction], phase: Phase, out: 
     s.phase = phase
     out.append(
         (
-            "fault/query",
+            FAULT_QUERY,
             FaultQuery(
                 query_id=qid,
                 plan_id=s.plan.plan_id,
@@ -158,7 +159,7 @@ def on_decision(s: MissionState, d: FaultDecision, now: float, out: Out) -> None
         return
     assert s.plan is not None and s.tel is not None
     action = s.plan.actions[s.index]
-    out.append(("mission/dispatch", ActionDispatch(plan_id=s.plan.plan_id, index=s.index, action=action)))
+    out.append((MISSION_DISPATCH, ActionDispatch(plan_id=s.plan.plan_id, index=s.index, action=action)))
     out.append(status_msg(s, "flying"))
     s.steps = expand(action, airborne=s.tel.mode != "landed")
     s.step_i = 0
@@ -169,7 +170,7 @@ def on_decision(s: MissionState, d: FaultDecision, now: float, out: Out) -> None
 def _send(s: MissionState, out: Out) -> None:
     cmd = s.cmds.pop(0)
     s.expect_cmd = cmd.cmd_id  # type: ignore[attr-defined]
-    out.append(("vehicle/command", cmd))
+    out.append((VEHICLE_COMMAND, cmd))
 
 
 def _run_step(s: MissionState, now: float, out: Out) -> None:
@@ -186,7 +187,7 @@ def _run_step(s: MissionState, now: float, out: Out) -> None:
         battery = s.tel.battery_pct if s.tel else 100.0
         out.append(
             (
-                "paths/request",
+                PATHS_REQUEST,
                 RouteRequest(
                     planner=s.path_planner,
                     req_id=rid,
@@ -201,7 +202,7 @@ def _run_step(s: MissionState, now: float, out: Out) -> None:
     elif st.kind == "coverage":
         rid = next_id(s)
         s.expect_req = rid
-        out.append(("paths/request", CoverageRequest(req_id=rid, region=st.target, task=st.task)))  # type: ignore[arg-type]
+        out.append((PATHS_REQUEST, CoverageRequest(req_id=rid, region=st.target, task=st.task)))  # type: ignore[arg-type]
         return
     elif st.kind == "land":
         s.cmds = [Land(cmd_id=next_id(s))]
@@ -292,7 +293,7 @@ def _action_done(s: MissionState, now: float, out: Out) -> None:
     battery = s.tel.battery_pct if s.tel else 0.0
     out.append(
         (
-            "mission/dispatch",
+            MISSION_DISPATCH,
             ActionFeedback(plan_id=s.plan.plan_id, index=s.index, status="succeeded", battery_pct=battery),
         )
     )
@@ -317,7 +318,7 @@ def _action_failed(s: MissionState, reason: str, out: Out) -> None:
     battery = s.tel.battery_pct if s.tel else 0.0
     out.append(
         (
-            "mission/dispatch",
+            MISSION_DISPATCH,
             ActionFeedback(plan_id=s.plan.plan_id, index=s.index, status="failed", reason=reason, battery_pct=battery),
         )
     )

@@ -5,6 +5,7 @@ the vehicle for its state, and each Plan or PlanFailure from planning.
 from __future__ import annotations
 
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
+from harpia.schemas.topics import VEHICLE_COMMAND
 from harpia.schemas.vehicle import Hold
 from harpia.services.mission.dispatch import next_action
 from harpia.services.mission.replan import finish, request_replan, start_return
@@ -40,7 +41,7 @@ def on_problem(s: MissionState, p: PlanningProblem, out: Out) -> None:
 
 def ping(s: MissionState, out: Out) -> None:
     s.ping = next_id(s)
-    out.append(("vehicle/command", Hold(cmd_id=s.ping, duration_s=0.0)))
+    out.append((VEHICLE_COMMAND, Hold(cmd_id=s.ping, duration_s=0.0)))
 
 
 def ping_refused(s: MissionState, reason: str, out: Out) -> None:

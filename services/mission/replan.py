@@ -11,6 +11,7 @@ import msgspec
 from harpia.schemas.mission import MissionSummary, PlannerCount
 from harpia.schemas.paths import RouteRequest
 from harpia.schemas.planning import DroneState
+from harpia.schemas.topics import MISSION_STATUS, PATHS_REQUEST, PLANNING_PROBLEM
 from harpia.services.mission.state import (
     MAX_RETURNS,
     MissionState,
@@ -62,7 +63,7 @@ def request_replan(s: MissionState, reason: str, discharge: float | None, out: O
     s.problem = prob
     s.expect_problem = pid
     s.phase = "planning"
-    out.append(("planning/problem", prob))
+    out.append((PLANNING_PROBLEM, prob))
     out.append(status_msg(s, "replanning", reason))
 
 
@@ -98,7 +99,7 @@ def start_return(s: MissionState, reason: str, out: Out, from_here: bool = False
     origin = here_geo(s) if t else geo(s, s.here or base)
     out.append(
         (
-            "paths/request",
+            PATHS_REQUEST,
             RouteRequest(
                 planner=s.path_planner,
                 req_id=rid,
@@ -134,4 +135,4 @@ def finish(s: MissionState, status: Outcome, reason: str, out: Out) -> None:
         mission_time_s=t.t if t else 0.0,
     )
     out.append(status_msg(s, status, reason))
-    out.append(("mission/status", summary))
+    out.append((MISSION_STATUS, summary))

@@ -5,18 +5,27 @@ from __future__ import annotations
 from typing import Any, get_args
 
 from harpia.schemas.paths import PlannerName
+from harpia.schemas.topics import (
+    FAULT_DECISION,
+    GOALS_ACCEPTED,
+    PATHS_REPLY,
+    PLANNING_PLAN,
+    PLANNING_PROBLEM,
+    VEHICLE_REPLY,
+    VEHICLE_TELEMETRY,
+)
 from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.mission.core import make_core
 
 INPUTS = (
-    "planning/problem",
-    "planning/plan",
-    "fault/decision",
-    "paths/reply",
-    "vehicle/telemetry",
-    "vehicle/reply",
-    "goals/accepted",
+    PLANNING_PROBLEM,
+    PLANNING_PLAN,
+    FAULT_DECISION,
+    PATHS_REPLY,
+    VEHICLE_TELEMETRY,
+    VEHICLE_REPLY,
+    GOALS_ACCEPTED,
 )
 
 

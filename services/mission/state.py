@@ -20,6 +20,7 @@ from harpia.schemas.mission import MissionState as StatusState
 from harpia.schemas.paths import PlannerName
 from harpia.schemas.planning import Plan, PlanningProblem
 from harpia.schemas.telemetry import Telemetry
+from harpia.schemas.topics import LOG, MISSION_STATUS
 from harpia.schemas.vehicle import FlyRoute
 from harpia.services.mesh.runner import LogLevel
 
@@ -108,7 +109,7 @@ def next_id(s: MissionState) -> int:
 
 
 def log_msg(level: LogLevel, text: str) -> tuple[str, msgspec.Struct]:
-    return ("log", LogMessage(level=level, service="mission", text=text))
+    return (LOG, LogMessage(level=level, service="mission", text=text))
 
 
 def status_msg(s: MissionState, state: StatusState, text: str = "") -> tuple[str, msgspec.Struct]:
@@ -117,7 +118,7 @@ def status_msg(s: MissionState, state: StatusState, text: str = "") -> tuple[str
         a = s.plan.actions[s.index]
         act = f"{a.name}({', '.join(a.args)})"
     return (
-        "mission/status",
+        MISSION_STATUS,
         MissionStatus(
             state=state,
             plan_id=s.plan.plan_id if s.plan else "",

@@ -27,6 +27,7 @@ from harpia.schemas.paths import (
 )
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
+from harpia.schemas.topics import PATHS_REPLY, PATHS_REQUEST
 from harpia.services.mesh.runner import Out
 from harpia.services.paths import planners
 from harpia.services.paths.coverage import coverage
@@ -34,8 +35,8 @@ from harpia.services.paths.selector import KnnModel
 from harpia.services.paths.selector import choose as choose_planner
 from harpia.services.paths.table import distance_table, distance_table_with
 
-REQUEST_TOPIC = "paths/request"
-REPLY_TOPIC = "paths/reply"
+REQUEST_TOPIC = PATHS_REQUEST
+REPLY_TOPIC = PATHS_REPLY
 
 
 @dataclass(frozen=True)

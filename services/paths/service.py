@@ -10,6 +10,7 @@ from typing import Any
 
 import msgspec
 from harpia.schemas.paths import DistanceReply, RouteReply
+from harpia.schemas.topics import PATHS_REQUEST
 from harpia.services.mesh.runner import Out, StepFn
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.paths.core import PathsState, make_core
@@ -33,7 +34,7 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     return timed, state
 
 
-SHELL = ShellDef(name="paths", inputs=("paths/request",), build=build)
+SHELL = ShellDef(name="paths", inputs=(PATHS_REQUEST,), build=build)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import msgspec
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
+from harpia.schemas.topics import PLANNING_PLAN, PLANNING_PROBLEM
 from harpia.services.mesh.runner import Out, StepFn
 from harpia.services.planning.engines import Engines
 from harpia.services.planning.portfolio import solve
@@ -31,15 +32,15 @@ def signature(plan: Plan) -> tuple[tuple[str, tuple[str, ...]], ...]:
 
 
 def step(engines: Engines, state: PlanningState, topic_name: str, msg: object, now: float) -> tuple[PlanningState, Out]:
-    if topic_name != "planning/problem" or not isinstance(msg, PlanningProblem):
+    if topic_name != PLANNING_PROBLEM or not isinstance(msg, PlanningProblem):
         return state, []
     reply = solve(msg, engines, state.engine or msg.engine, state.time_cap_s)
     if isinstance(reply, PlanFailure):
         out = msgspec.structs.replace(reply, uav=msg.uav, t=now)
-        return replace(state, failures=state.failures + 1), [("planning/plan", out)]
+        return replace(state, failures=state.failures + 1), [(PLANNING_PLAN, out)]
     sig = signature(reply)
     plan = msgspec.structs.replace(reply, uav=msg.uav, t=now, same_as_previous=sig == state.previous)
-    return replace(state, previous=sig, plans=state.plans + 1), [("planning/plan", plan)]
+    return replace(state, previous=sig, plans=state.plans + 1), [(PLANNING_PLAN, plan)]
 
 
 def make_core(

@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from harpia.schemas.topics import PLANNING_PROBLEM
 from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
@@ -44,7 +45,7 @@ def build(ctx: ServiceContext) -> tuple[StepFn[Any], Any]:
     return timed(step, clock), state
 
 
-SHELL = ShellDef(name="planning", inputs=("planning/problem",), build=build, add_arguments=add_arguments)
+SHELL = ShellDef(name="planning", inputs=(PLANNING_PROBLEM,), build=build, add_arguments=add_arguments)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -21,6 +21,7 @@ from harpia.schemas.errors import HarpiaError
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.mission import LogMessage
 from harpia.schemas.telemetry import FlightMode, GeofenceViolation, VehicleEvent
+from harpia.schemas.topics import LOG
 from harpia.schemas.vehicle import (
     Arm,
     CommandAck,
@@ -35,11 +36,11 @@ from harpia.schemas.vehicle import (
 from harpia.services.mesh.bus import Bus, DecodeFailure, decode_envelope
 from harpia.services.mesh.shell import ServiceContext, common_parser
 from harpia.services.mesh.zenoh_bus import ZenohBus
-from harpia.services.vehicle.bridge_link import VehicleLink
+from harpia.services.vehicle.bridge_autopilot import VehicleLink
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.core import COMMAND, REPLY, TELEMETRY
-from harpia.services.vehicle.mavlink_link import SPRAY_SERVO, LogLevel, open_link, parse_key
-from harpia.services.vehicle.sim import EventKind, Ground, Result, Sim, make_sim
+from harpia.services.vehicle.mavlink_common import SPRAY_SERVO, LogLevel, open_link, parse_key
+from harpia.services.vehicle.simulator import EventKind, Ground, Result, Sim, make_sim
 from harpia.services.vehicle.wind import WindConfig
 from pymavlink.dialects.v20 import common as mav
 
@@ -71,7 +72,7 @@ class Bridge:
         self.bus.publish(reg.topic(topic), stamped)
 
     def log(self, level: LogLevel, text: str) -> None:
-        self.publish("log", LogMessage(level=level, service="vehicle", text=text))
+        self.publish(LOG, LogMessage(level=level, service="vehicle", text=text))
         print(f"[vehicle-bridge] {level}: {text}", file=sys.stderr, flush=True)
 
     def telemetry(self) -> None:

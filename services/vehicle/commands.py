@@ -24,7 +24,7 @@ from harpia.schemas.vehicle import (
     VehicleCommand,
 )
 from harpia.services.vehicle.dynamics import Reference
-from harpia.services.vehicle.sim import (
+from harpia.services.vehicle.simulator import (
     BASE_RADIUS_M,
     FAILSAFE_PCT,
     TICKS_PER_S,

@@ -19,13 +19,14 @@ import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_REPLY, VEHICLE_TELEMETRY
 from harpia.schemas.vehicle import CommandAck, CommandDone, Fault, FaultScenario
 from harpia.services.mesh.runner import Out, StepFn
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.dynamics import Reference
+from harpia.services.vehicle.failsafe import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.faults import schedule
-from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
-from harpia.services.vehicle.sim import (
+from harpia.services.vehicle.simulator import (
     LINK_ABORT,
     TICKS_PER_S,
     Activity,
@@ -37,9 +38,9 @@ from harpia.services.vehicle.sim import (
 )
 from harpia.services.vehicle.wind import WindConfig
 
-TELEMETRY = "vehicle/telemetry"
-REPLY = "vehicle/reply"
-COMMAND = "vehicle/command"
+TELEMETRY = VEHICLE_TELEMETRY
+REPLY = VEHICLE_REPLY
+COMMAND = VEHICLE_COMMAND
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,8 @@ from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.runner import StepFn
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 from harpia.services.vehicle.core import COMMAND, make_core
+from harpia.services.vehicle.failsafe import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.fault_file import load_scenario
-from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S
 from harpia.services.vehicle.wind import WindConfig
 
 

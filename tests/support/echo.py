@@ -12,12 +12,13 @@ import sys
 from typing import Any
 
 import msgspec
+from harpia.schemas.topics import VEHICLE_COMMAND, VEHICLE_REPLY
 from harpia.schemas.vehicle import CommandAck
 from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.shell import ServiceContext, ShellDef, serve
 
-IN_TOPIC = "vehicle/command"
-OUT_TOPIC = "vehicle/reply"
+IN_TOPIC = VEHICLE_COMMAND
+OUT_TOPIC = VEHICLE_REPLY
 
 
 class EchoState(msgspec.Struct, frozen=True):

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 from harpia.commands import sim as cli
-from harpia.services.vehicle.mavlink_link import parse_key
+from harpia.services.vehicle.mavlink_common import parse_key
 
 
 @pytest.mark.parametrize(

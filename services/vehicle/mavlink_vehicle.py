@@ -20,8 +20,8 @@ from typing import Any
 from harpia.schemas.telemetry import GeofenceViolation, VehicleEvent
 from harpia.services.mesh.signals import StopOnSignal
 from harpia.services.vehicle.dynamics import Reference
-from harpia.services.vehicle.mavlink_link import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader
-from harpia.services.vehicle.sim import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
+from harpia.services.vehicle.mavlink_common import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader
+from harpia.services.vehicle.simulator import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
 from pymavlink.dialects.v20 import common as mav
 
 MODES = ("landed", "takeoff", "hold", "mission", "guided", "rtl", "land", "failsafe")  # custom_mode index

@@ -24,7 +24,7 @@ from harpia.schemas.vehicle import (
     Recharge,
     Takeoff,
 )
-from harpia.services.vehicle import sim as sim_mod
+from harpia.services.vehicle import simulator as sim_mod
 from harpia.services.vehicle.core import VehicleState, encode_all, make_core
 from harpia.services.vehicle.fault_file import load_scenario
 from harpia.services.vehicle.wind import WindConfig

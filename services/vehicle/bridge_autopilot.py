@@ -15,8 +15,8 @@ from collections.abc import Callable
 from typing import Any
 
 from harpia.services.vehicle import battery
-from harpia.services.vehicle.mavlink_link import Log, Reader
-from harpia.services.vehicle.sim import Sim
+from harpia.services.vehicle.mavlink_common import Log, Reader
+from harpia.services.vehicle.simulator import Sim
 from pymavlink.dialects.v20 import common as mav
 
 LINK_TIMEOUT_S = 3.0  # wall seconds without a message: link lost

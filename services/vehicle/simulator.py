@@ -3,7 +3,7 @@
 `Sim` is deterministic: it advances in fixed ticks (`DT`), draws randomness only from its seeded
 generators (wind, GPS noise), and emits events as (topic, message) pairs stamped with simulated
 time. Two front ends drive it: the discrete-event mesh core (core.py: one command simulated to
-completion at once) and the MAVLink vehicle (mavsim.py: ticks paced by the wall clock).
+completion at once) and the MAVLink vehicle (mavlink_vehicle.py: ticks paced by the wall clock).
 
 `Sim.copy` gives an independent simulator to mutate: the mesh core takes one per command so that
 a command that fails halfway leaves the previous state whole.
@@ -23,6 +23,7 @@ import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.telemetry import FlightMode, GeofenceViolation, Telemetry, VehicleEvent
+from harpia.schemas.topics import VEHICLE_TELEMETRY
 from harpia.schemas.vehicle import (
     CapacityLoss,
     Fault,
@@ -36,9 +37,9 @@ from harpia.schemas.vehicle import (
 from harpia.services.mesh.runner import Out
 from harpia.services.vehicle import battery
 from harpia.services.vehicle.dynamics import Body, Point3, Reference, integrate, track
+from harpia.services.vehicle.failsafe import DEFAULT_LINK_TIMEOUT_S, BaseRoute, nearest_base_route
 from harpia.services.vehicle.faults import describe
 from harpia.services.vehicle.geofence import Geofence
-from harpia.services.vehicle.link import DEFAULT_LINK_TIMEOUT_S, BaseRoute, nearest_base_route
 from harpia.services.vehicle.wgs84 import LocalToWgs84
 from harpia.services.vehicle.wind import Wind, WindConfig
 
@@ -235,7 +236,7 @@ class Sim:
         self.out.append((topic, msgspec.structs.replace(msg, t=self.t)))
 
     def event(self, kind: EventKind, text: str) -> None:
-        self.emit("vehicle/telemetry", VehicleEvent(kind=kind, text=text))
+        self.emit(VEHICLE_TELEMETRY, VehicleEvent(kind=kind, text=text))
 
     def take(self) -> Out:
         out, self.out = self.out, []
@@ -350,7 +351,7 @@ class Sim:
         if zone and zone != self.violation:
             self.violations += 1
             lon, lat = self.fmap.to_wgs84(b.px, b.py)
-            self.emit("vehicle/telemetry", GeofenceViolation(lon=lon, lat=lat, zone=zone))
+            self.emit(VEHICLE_TELEMETRY, GeofenceViolation(lon=lon, lat=lat, zone=zone))
         self.violation = zone
         if not self.low_battery and self.battery_pct <= p.abort_pct:
             self.low_battery = True

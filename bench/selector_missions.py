@@ -10,52 +10,22 @@ exact optimum). Writes docs/bench/selector_missions.md.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import tempfile
 import time
 from typing import Any
 
+from harpia.bench import table3
 from harpia.bench.report import header
 from harpia.bench.table3 import Scenario, feasible_regions, mission_for
-from harpia.services.mesh.argparsing import ArgParser
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 
 PLANNERS = ("visgraph", "auto", "rrt", "hga", "pfp")
 
 
 def fly(sc: Scenario, seed: int, planner: str, out_dir: str) -> dict[str, Any]:
-    from harpia.commands.run import add_run_args, execute
-
     mission = mission_for(sc, seed, feasible_regions(sc.map))
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        json.dump(mission, f)
-        path = f.name
-    try:
-        ap = ArgParser(prog="selector_effect")
-        add_run_args(ap, demo=False)
-        args = ap.parse_args(
-            [
-                "--map",
-                sc.map,
-                "--mission",
-                path,
-                "--health",
-                str(sc.health / 100),
-                "--seed",
-                str(seed),
-                "--path-planner",
-                planner,
-                "--out",
-                out_dir,
-                "--quiet",
-            ]
-        )
-        summary: dict[str, Any] = execute(args, demo=False)
-        return summary
-    finally:
-        os.unlink(path)
+    return table3.fly(sc, seed, mission, out_dir, extra=["--path-planner", planner])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,6 +19,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -99,7 +100,16 @@ def mission_for(sc: Scenario, seed: int, regions: list[str]) -> dict[str, Any]:
     }
 
 
-def fly(sc: Scenario, seed: int, mission: dict[str, Any], out_dir: str, timeout: float) -> dict[str, Any]:
+def fly(
+    sc: Scenario,
+    seed: int,
+    mission: dict[str, Any],
+    out_dir: str,
+    timeout: float | None = None,
+    extra: Sequence[str] = (),
+) -> dict[str, Any]:
+    """One scenario's mission flown by `harpia run`'s own code (the whole mesh); its summary.
+    `extra`: more `harpia run` options (the selector benchmark's --path-planner)."""
     from harpia.commands.run import add_run_args, execute
 
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
@@ -109,7 +119,9 @@ def fly(sc: Scenario, seed: int, mission: dict[str, Any], out_dir: str, timeout:
         ap = ArgParser(prog="table3")
         add_run_args(ap, demo=False)
         argv = ["--map", sc.map, "--mission", path, "--health", str(sc.health / 100), "--seed", str(seed)]
-        args = ap.parse_args([*argv, "--out", out_dir, "--timeout", str(timeout), "--quiet"])
+        if timeout is not None:
+            argv += ["--timeout", str(timeout)]
+        args = ap.parse_args([*argv, *extra, "--out", out_dir, "--quiet"])
         summary: dict[str, Any] = execute(args, demo=False)
         return summary
     finally:

@@ -44,7 +44,7 @@ UNSEEDED = ("rrt", "hga", "pfp")
 ORIGINAL_S = {"hga": (124.0, 133.0), "rrt": (1.5, 2.1), "pfp": (44.0, 63.0)}
 ORIGINAL_PFP_FEASIBLE = "36–40 %"
 OMPL_BUDGETS = (0.05, 0.2, 1.0)
-REPO = Path(__file__).resolve().parent.parent.parent
+REPO = Path(__file__).resolve().parent.parent  # bench/ -> the project root
 
 
 def square_field(seed: int, n: int = 20, half: float = 700.0) -> FarmMap:

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import zenoh
 from harpia.bench.report import header
+from harpia.deploy import secure as secure_profile
 from harpia.deploy.secure.gen_configs import generate
 from harpia.schemas import topics as reg
 from harpia.schemas.errors import MeshError
@@ -39,7 +40,8 @@ from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.testing import free_port, service_process, stop_process
 
-MAKE_CERTS = Path(__file__).with_name("make-certs.sh")
+# The certificate script ships with the secure profile (deploy/secure/), not with the benchmark.
+MAKE_CERTS = Path(secure_profile.__file__).with_name("make-certs.sh")
 PROFILES = ("tcp", "mtls", "mtls+acl")
 
 

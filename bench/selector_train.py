@@ -29,15 +29,18 @@ from harpia.schemas.geo import resolve_map
 from harpia.schemas.routing import visgraph
 from harpia.schemas.routing.collision import collision_model
 from harpia.schemas.routing.route import Route
+from harpia.services import paths as paths_package
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths import planners
 from harpia.services.paths.selector import features, model_from_dict
+from harpia.services.paths.selector_file import MODEL_FILE
 
 PLANNERS = ("hga", "rrt", "pfp")
 BATTERY = (20.0, 40.0, 60.0, 80.0, 100.0)
 MAPS = ("farm", "campus", "campus_field")
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent.parent
+REPO = Path(__file__).resolve().parent.parent  # bench/ -> the project root
+# The shipped model lives with the paths service, which reads it (services/paths/selector_file.py).
+SHIPPED = Path(paths_package.__file__).with_name(MODEL_FILE)
 PAPER = {"hga": 1.00, "rrt": 0.95, "pfp": 0.96}
 
 
@@ -122,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--random-pairs", type=int, default=30, help="random free pairs per shipped map")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3, help="runs per planner and pair (t = median CPU time)")
-    ap.add_argument("--out", default=str(HERE / "selector.json"))
+    ap.add_argument("--out", default=str(SHIPPED))
     ap.add_argument("--report", default=str(REPO / "docs" / "bench" / "selector.md"))
     args = ap.parse_args(argv)
     parse_check(ap, args, files=["--out", "--report"])  # before the minutes of training
@@ -157,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     # Labels come from measured CPU times, so a retrain need not give the shipped model: the report
     # says whether this run's model is the one in selector.json (read before --out may replace it).
-    shipped_path = HERE / "selector.json"
+    shipped_path = SHIPPED
     shipped = json.loads(shipped_path.read_text()) if shipped_path.exists() else None
     same = shipped is not None and shipped["points"] == doc["points"] and shipped["labels"] == doc["labels"]
     shipped_note = (

@@ -25,6 +25,10 @@ fi
   --custom-compile-command "tools/lock.sh"
 # The runtime lock is the test lock's subset: the same versions, so the demo flies what CI tested.
 "${uv[@]}" pyproject.toml -c requirements-test.lock -o requirements.lock --custom-compile-command "tools/lock.sh"
+# uv annotates each pin with the constraint files it came through; those are temporary paths
+# here (the old lock, the test lock), so drop them: a re-lock with the same versions then leaves
+# the files byte for byte unchanged.
+sed -i -E '/^    #   -c /d' requirements-test.lock requirements.lock
 rm -rf .venv
 python3 -m venv .venv
 .venv/bin/pip install -q --require-hashes -r requirements-test.lock

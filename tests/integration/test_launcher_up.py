@@ -78,7 +78,18 @@ def test_services_do_not_outlive_a_killed_launcher(up: tuple[subprocess.Popen[by
     p, kids = up
     p.kill()  # no chance to clean up: the children's parent-death signal does it
     p.wait()
-    eventually(lambda: not any(pid_alive(k) for k in kids), "every service gone after the launcher was killed")
+    try:
+        eventually(lambda: not any(pid_alive(k) for k in kids), "every service gone after the launcher was killed")
+    except AssertionError as e:
+        left = {k: _cmdline(k) for k in kids if pid_alive(k)}
+        raise AssertionError(f"{e}; still running: {left}") from None
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+    except OSError:
+        return "?"
 
 
 @pytest.mark.parametrize(

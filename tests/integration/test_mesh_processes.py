@@ -125,7 +125,9 @@ def test_liveliness_shows_a_service_coming_and_going(mesh: tuple[str, Path]) -> 
         bus.watch_liveliness(lambda n, alive: events.append((n, alive)), "uav1/*")
         with service_process(echo_args(ep, "blink"), tmp / "blink.log") as p:
             eventually(lambda: ("uav1/blink", True) in events, "blink's token appearing")
-            assert bus.live_services() >= {"uav1/blink"}
+            # A liveliness query is answered through the router: under load its replies can take
+            # longer than the query's own window, so ask again (bounded) rather than once.
+            eventually(lambda: "uav1/blink" in bus.live_services(timeout=2.0), "blink answering a liveliness query")
             p.kill()
             eventually(lambda: ("uav1/blink", False) in events, "blink's token going with its process")
         assert "uav1/blink" not in bus.live_services(timeout=0.5)

@@ -127,24 +127,16 @@ def upload(c: Any, items: list[tuple[float, float]]) -> float:
         )
 
 
+def _sim_argv(port: int, speedup: int, key: bytes | None) -> list[str]:
+    """`harpia sim` on the farm map sending to 127.0.0.1:port, 60 s at most, streams at 50 Hz."""
+    args = ["-m", "harpia.commands.sim", "--map", "farm", "--mavlink", f"udpout:127.0.0.1:{port}"]
+    args += ["--max-seconds", "60", "--stream-hz", "50", "--speedup", str(speedup)]
+    return [*args, "--mavlink-key", key.hex()] if key else args
+
+
 def bench_mavlink(fmap: FarmMap, tmp: Path, key: bytes | None, repeat: int) -> dict[str, float]:
     port = free_udp_port()
-    args = [
-        "-m",
-        "harpia.commands.sim",
-        "--map",
-        "farm",
-        "--mavlink",
-        f"udpout:127.0.0.1:{port}",
-        "--max-seconds",
-        "60",
-        "--stream-hz",
-        "50",
-        "--speedup",
-        "10",
-    ]
-    if key:
-        args += ["--mavlink-key", key.hex()]
+    args = _sim_argv(port, speedup=10, key=key)
     x, y = fmap.bases["base_1"]
     items = [fmap.to_wgs84(x + 10.0 * (i % 10), y + 10.0 * (i // 10)) for i in range(100)]
     with service_process(args, tmp / "sim.log"):
@@ -168,22 +160,7 @@ def bench_mavlink(fmap: FarmMap, tmp: Path, key: bytes | None, repeat: int) -> d
 def bench_bridge(tmp: Path) -> dict[str, float]:
     """Harpia Telemetry published by the bridge per wall second, vehicle at speedup 50."""
     port = free_udp_port()
-    sim = [
-        "-m",
-        "harpia.commands.sim",
-        "--map",
-        "farm",
-        "--mavlink",
-        f"udpout:127.0.0.1:{port}",
-        "--max-seconds",
-        "60",
-        "--stream-hz",
-        "50",
-        "--speedup",
-        "50",
-        "--mavlink-key",
-        KEY.hex(),
-    ]
+    sim = _sim_argv(port, speedup=50, key=KEY)
     with router(log=tmp / "router2.log") as ep:
         br = [
             "-m",

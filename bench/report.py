@@ -26,12 +26,14 @@ def _git(*args: str) -> str:
 
 
 def source_commit() -> str:
-    """`<short hash>` of HEAD, `+ uncommitted changes` when tracked files differ from it;
+    """`<short hash>` of HEAD, `+ uncommitted changes` when tracked files outside docs/ differ from it;
     `unknown (not a git checkout)` for an installed copy."""
     head = _git("rev-parse", "--short=10", "HEAD")
     if not head:
         return "unknown (not a git checkout)"
-    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    # Reports under docs/ are what benchmarks write: one written earlier in a run of several
+    # must not make the next look as if it ran on changed code.
+    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)docs")
     return f"{head} + uncommitted changes" if dirty else head
 
 

@@ -422,12 +422,14 @@ def main(argv: list[str] | None = None, prog: str = "harpia up") -> int:
 
 
 def up(launcher: Launcher, timeout_s: float) -> int:
-    done = threading.Event()
+    # A plain flag, not a threading.Event: the handler may run inside Event.wait() on this same
+    # thread, and an Event's lock is not reentrant (see services/mesh/signals.py).
+    done = False
     starting = True
 
     def on_signal(signum: int, frame: object) -> None:
-        nonlocal starting
-        done.set()
+        nonlocal starting, done
+        done = True
         if starting:  # interrupt start() once; it stops what it started (a second signal waits)
             starting = False
             raise KeyboardInterrupt
@@ -439,8 +441,8 @@ def up(launcher: Launcher, timeout_s: float) -> int:
         starting = False
         n = len(launcher.config.services)
         print(f"mesh up: {n} services live in {time.monotonic() - t0:.2f} s", flush=True)
-        while not done.wait(0.5):
-            pass
+        while not done:
+            time.sleep(0.2)
     finally:
         starting = False
         launcher.stop(2.0)

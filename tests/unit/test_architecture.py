@@ -212,17 +212,7 @@ def test_every_service_has_a_core() -> None:
     assert {service_of(c) for c in CORES} >= {"goals", "planning", "paths", "fault", "mission", "vehicle"}
 
 
-# Cores that still reach I/O; strict: a core that becomes pure fails here until taken off the list.
-KNOWN_IMPURE: set[str] = set()
-
-
-@pytest.mark.parametrize(
-    "core",
-    [
-        pytest.param(c, marks=pytest.mark.xfail(strict=True, reason="reaches I/O")) if c in KNOWN_IMPURE else c
-        for c in CORES
-    ],
-)
+@pytest.mark.parametrize("core", CORES)
 def test_cores_are_pure(core: str) -> None:
     bad = [line for mod in sorted(core_closure(core)) for line in impurities(mod)]
     assert bad == [], f"{core} reaches I/O:\n" + "\n".join(bad)

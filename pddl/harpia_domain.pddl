@@ -13,8 +13,11 @@
 ; takeoff_time = the climb to transit altitude when landed, 0 in the air; climb_time = the
 ; descent when landing at a base. distance = obstacle-aware route length from path planning;
 ; base_distance = route length to the nearest base; survey_length / spray_length = the
-; region's coverage patterns. tank_agent = agent_id of the loaded agent (0: empty); one agent
-; at a time, refilling with another replaces it. Margins are parameters: region_margin (15 %)
+; region's coverage patterns, as metres at cruise speed (a sortie's share when a goal is split
+; into sorties: its location is then a chunk of the pattern, entered at its start and left from
+; its end, so distances are directed). spray_litres = the agent a spray needs (area x rate);
+; tank_level / tank_capacity in litres. tank_agent = agent_id of the loaded agent (0: empty);
+; one agent at a time, refilling with another replaces it. Margins are parameters: region_margin (15 %)
 ; left on arriving at a region, base_margin (5 %) on arriving at a base, reserve (5 %) to be
 ; left at the nearest base after any action at a region.
 ; Battery and tank are consumed at start; `idle` makes the drone do one thing at a time.
@@ -43,7 +46,8 @@
              (base_distance ?l - location)
              (survey_length ?r - location)
              (spray_length ?r - location)
-             (tank_loads)
+             (spray_litres ?r - location)
+             (tank_level)
              (tank_capacity)
              (tank_agent)
              (agent_id ?a - agent)
@@ -114,7 +118,7 @@
               (at end (imaged ?r))
           )
  )
- ; Spray a region with its agent: one load; the camera gets dirty.
+ ; Spray a region with its agent: its litres from the tank; the camera gets dirty.
  (:durative-action pulverize_region
   :parameters ( ?r - location ?a - agent)
   :duration (= ?duration (/ (spray_length ?r) (velocity)))
@@ -122,7 +126,7 @@
                  (at start (idle))
                  (at start (drone_at ?r))
                  (at start (is_region ?r))
-                 (at start (<= 1 (tank_loads)))
+                 (at start (<= (spray_litres ?r) (tank_level)))
                  (at start (= (tank_agent) (agent_id ?a)))
                  (at start (<= (reserve) (- (battery) (* (+ (climb_time) (+ (/ (base_distance ?r) (velocity)) (/ (spray_length ?r) (velocity)))) (discharge_rate)))))
                  (at start (<= (region_margin) (- (battery) (* (/ (spray_length ?r) (velocity)) (discharge_rate)))))
@@ -130,7 +134,7 @@
   :effect (and
               (at start (not (idle)))
               (at start (decrease (battery) (* (/ (spray_length ?r) (velocity)) (discharge_rate))))
-              (at start (decrease (tank_loads) 1))
+              (at start (decrease (tank_level) (spray_litres ?r)))
               (at end (idle))
               (at end (pulverized ?r ?a))
               (at end (not (camera_clean)))
@@ -167,7 +171,7 @@
               (at start (not (idle)))
               (at end (idle))
               (at end (assign (tank_agent) (agent_id ?a)))
-              (at end (assign (tank_loads) (tank_capacity)))
+              (at end (assign (tank_level) (tank_capacity)))
           )
  )
  ; Clean the camera at a base, on the ground.

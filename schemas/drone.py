@@ -1,8 +1,9 @@
 """The drone profile: speeds, battery, spray tank, camera, planning margins.
 
 Defaults are the original Harpia's constants (../shared/reference/README.md): 3.5 m/s, 0.042 %/s
-discharge (a full battery lasts ~40 min), 2.142 %/s recharge, 3 sprayings per tank, margins of
-15 % to a region and 5 % to a base, abort at 20 %.
+discharge (a full battery lasts ~40 min), 2.142 %/s recharge, its Mavic Pro camera, margins of
+15 % to a region and 5 % to a base, abort at 20 %. The sprayer (40 L, 12 L/min, 10 L/ha over a
+20 m swath) is a large agricultural drone's (the original counted "3 sprayings per tank").
 """
 
 from __future__ import annotations
@@ -28,15 +29,30 @@ class BatteryProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
 
 
 class CameraProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    fov_x_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)] = 78.8
-    fov_y_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)] = 59.1
-    survey_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 120.0
-    overlap: Annotated[float, msgspec.Meta(ge=0.0, lt=1.0)] = 0.2
+    """A nadir camera: the sensor and lens fix the footprint and the ground sample distance at
+    any altitude (defaults: the original Harpia's Mavic Pro camera, hardware.json)."""
+
+    sensor_w_mm: Pos = 6.17  # across track (the image's width)
+    sensor_h_mm: Pos = 4.55  # along track
+    focal_mm: Pos = 4.73
+    image_w_px: Annotated[int, msgspec.Meta(ge=16, le=100_000)] = 4000
+    image_h_px: Annotated[int, msgspec.Meta(ge=16, le=100_000)] = 3000
+    max_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 120.0  # the legal ceiling
+    min_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 10.0
+    # Survey defaults, overridden per goal: 3.9 cm/px is this camera at 120 m.
+    gsd_cm: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 3.9
+    front_overlap: Annotated[float, msgspec.Meta(ge=0.0, lt=1.0)] = 0.6
+    side_overlap: Annotated[float, msgspec.Meta(ge=0.0, lt=1.0)] = 0.2
+    trigger_min_s: Annotated[float, msgspec.Meta(ge=0.0, le=60.0)] = 1.0  # the fastest the camera shoots
     clean_s: Pos = 60.0
 
 
 class TankProfile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    loads: Annotated[int, msgspec.Meta(ge=1, le=100)] = 3
+    """A boom sprayer: litres in the tank, the pump's maximum flow, the swath it wets."""
+
+    capacity_l: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 40.0
+    flow_l_min: Pos = 12.0
+    rate_l_ha: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 10.0  # default application rate
     agents: Annotated[list[str], msgspec.Meta(min_length=1)] = msgspec.field(default_factory=lambda: ["A", "B"])
     swath_m: Pos = 20.0
     spray_alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=100.0)] = 5.0
@@ -107,6 +123,9 @@ def _check_profile(prof: DroneProfile, source: str) -> DroneProfile:
             raise InputError(f"{source}: tank.agents[{i}]: empty agent name")
         if a in agents[:i]:
             raise InputError(f"{source}: tank.agents[{i}]: duplicate agent {a!r}")
+    cam = prof.camera
+    if cam.min_alt_m > cam.max_alt_m:
+        raise InputError(f"{source}: camera.min_alt_m {cam.min_alt_m} is above camera.max_alt_m {cam.max_alt_m}")
     if prof.abort_pct < prof.reserve_pct:
         raise InputError(f"{source}: abort_pct {prof.abort_pct} is below reserve_pct {prof.reserve_pct}")
     return prof

@@ -10,10 +10,29 @@ from harpia.schemas.base import EngineName, Health, Message, Name, NonNeg
 GoalAction = Literal["take_image", "pulverize"]
 
 
-class Goal(msgspec.Struct, frozen=True, kw_only=True):
+# Unset values are the drone profile's (0, or -1 for an overlap, where 0 % is a real value):
+# sentinels rather than None, because Foxglove's schema rules allow no null in a channel.
+OverlapPct = Annotated[float, msgspec.Meta(ge=-1.0, le=95.0)]
+DEFAULT = -1.0
+
+
+class Overlap(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True, forbid_unknown_fields=True):
+    """A survey's overlap between photos, in percent: front (along a line), side (between lines)."""
+
+    front: OverlapPct = DEFAULT
+    side: OverlapPct = DEFAULT
+
+
+class Goal(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     action: GoalAction
     region: Name
     agent: str = ""  # spray agent for pulverize; "" = the drone's default agent
+    # Survey: ground sample distance (cm/px, 0 = the profile's) and overlaps.
+    gsd_cm: Annotated[float, msgspec.Meta(ge=0.0, le=100.0)] = 0.0
+    overlap: Overlap = Overlap()
+    # Spray: litres per hectare (0 = the profile's).
+    rate_l_ha: Annotated[float, msgspec.Meta(ge=0.0, le=1000.0)] = 0.0
+    headland: Annotated[int, msgspec.Meta(ge=0, le=3)] = 0  # perimeter passes before the sweep
 
 
 class GoalEvent(msgspec.Struct, frozen=True, kw_only=True):

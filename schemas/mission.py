@@ -6,9 +6,12 @@ from typing import Annotated, Literal
 
 import msgspec
 from harpia.schemas.base import Message, Name, NonNeg
+from harpia.schemas.goals import Goal
 from harpia.schemas.planning import PlanAction
 
-MissionState = Literal["waiting", "planning", "flying", "replanning", "returning", "completed", "aborted", "infeasible"]
+MissionState = Literal[
+    "waiting", "planning", "flying", "replanning", "returning", "completed", "partial", "aborted", "infeasible"
+]
 
 
 class ActionDispatch(Message, frozen=True, kw_only=True, tag="dispatch"):
@@ -42,8 +45,28 @@ class PlannerCount(msgspec.Struct, frozen=True, kw_only=True):
     count: int
 
 
+class DroppedGoal(msgspec.Struct, frozen=True, kw_only=True):
+    goal: Goal
+    reason: str
+
+
+class GoalReport(msgspec.Struct, frozen=True, kw_only=True):
+    """A coverage goal's outcome, from what the vehicle reported (photos, sprayed swath)."""
+
+    goal: Goal
+    achieved: bool
+    covered_pct: float
+    photos: int = 0
+    litres: float = 0.0
+    sorties: int = 0
+
+
 class MissionSummary(Message, frozen=True, kw_only=True, tag="mission_summary"):
-    status: Literal["completed", "aborted", "infeasible"]
+    """completed: every goal achieved, landed at the end; partial: landed safely at the end
+    without the goals in dropped_goals (each with its reason); aborted: a failure; infeasible:
+    no plan at all."""
+
+    status: Literal["completed", "partial", "aborted", "infeasible"]
     reason: str = ""
     goals_total: int
     goals_achieved: int
@@ -58,6 +81,8 @@ class MissionSummary(Message, frozen=True, kw_only=True, tag="mission_summary"):
     nfz_violations: int
     distance_m: NonNeg
     mission_time_s: NonNeg
+    dropped_goals: list[DroppedGoal] = []
+    goals: list[GoalReport] = []
 
 
 MissionTopic = ActionDispatch | ActionFeedback

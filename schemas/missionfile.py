@@ -9,7 +9,8 @@ import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap, parse_json, read_text_file
-from harpia.schemas.goals import Goal, GoalEvent, MissionSpec
+from harpia.schemas.sensors import survey_geometry
+from harpia.schemas.goals import Goal, Overlap, GoalEvent, MissionSpec
 
 MAX_MISSION_BYTES = 2_000_000
 # Keys a mission file may carry beside the fields of MissionSpec (editors add `$schema`).
@@ -67,9 +68,14 @@ def check_goal(g: Goal, fmap: FarmMap, profile: DroneProfile, where: str) -> Goa
         agent = g.agent or profile.tank.agents[0]
         if agent not in profile.tank.agents:
             raise InputError(f"{where}: unknown agent {agent!r} (drone carries {', '.join(profile.tank.agents)})")
-        return Goal(action=g.action, region=g.region, agent=agent)
+        if g.gsd_cm > 0.0 or g.overlap != Overlap():
+            raise InputError(f"{where}: gsd_cm and overlap apply to take_image goals only")
+        return msgspec.structs.replace(g, agent=agent)
     if g.agent:
         raise InputError(f"{where}: take_image takes no agent")
+    if g.rate_l_ha > 0.0:
+        raise InputError(f"{where}: rate_l_ha applies to pulverize goals only")
+    survey_geometry(profile, g, where)  # a resolution the camera cannot give is refused here
     return g
 
 

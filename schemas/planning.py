@@ -26,6 +26,76 @@ class RegionCost(msgspec.Struct, frozen=True, kw_only=True):
     spray_m: NonNeg
 
 
+class PatternSpec(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
+    """Which coverage pattern: a region, a task and the goal's parameters (0 / -1: the profile's,
+    as in Goal; overlaps here as fractions)."""
+
+    region: Name
+    task: Literal["survey", "spray"]
+    gsd_cm: Annotated[float, msgspec.Meta(ge=0.0, le=100.0)] = 0.0
+    front_overlap: Annotated[float, msgspec.Meta(ge=-1.0, lt=1.0)] = -1.0
+    side_overlap: Annotated[float, msgspec.Meta(ge=-1.0, lt=1.0)] = -1.0
+    headland: Annotated[int, msgspec.Meta(ge=0, le=3)] = 0  # perimeter passes before the sweep
+    rate_l_ha: Annotated[float, msgspec.Meta(ge=0.0, le=1000.0)] = 0.0  # spray: caps the speed
+
+
+class StationRoute(msgspec.Struct, frozen=True, kw_only=True):
+    to: Name
+    m: NonNeg
+
+
+class Station(msgspec.Struct, frozen=True, kw_only=True):
+    """A vertex of a coverage pattern: where a sortie may stop and the next one resume."""
+
+    at_m: NonNeg  # metres along the open pattern (entry = 0)
+    working_m: NonNeg  # of which with the camera/sprayer working (sprayed length)
+    lon: Lon
+    lat: Lat
+    routes: list[StationRoute]  # route length to each reachable base, and to the region's point
+    turn_s: NonNeg = 0.0  # seconds the pattern's turns cost up to here, beyond length / speed
+
+
+class PatternCost(msgspec.Struct, frozen=True, kw_only=True):
+    """A coverage pattern as the task planner sees it: the closed tour from the region's point
+    (one sortie), and the open pattern with its stations (to split into sorties)."""
+
+    spec: PatternSpec
+    tour_m: NonNeg
+    length_m: NonNeg
+    working_m: NonNeg
+    alt_m: NonNeg
+    speed_mps: Annotated[float, msgspec.Meta(gt=0.0)]
+    turn_s: NonNeg = 0.0  # the whole tour's turns, beyond tour_m / speed
+    stations: list[Station]
+
+
+class Progress(msgspec.Struct, frozen=True, kw_only=True):
+    """How much of a goal's open pattern is done (metres from its entry)."""
+
+    spec: PatternSpec
+    agent: str = ""
+    done_m: NonNeg
+    # The drone is in the air at the pattern's point done_m (a sortie cut there): the plan
+    # starts from it (state.at is then "").
+    drone_here: bool = False
+
+
+class Chunk(msgspec.Struct, frozen=True, kw_only=True):
+    """One sortie's share of a coverage goal: the plan's location `name` stands for it (entry
+    on arrival, exit after the work)."""
+
+    name: Name
+    spec: PatternSpec
+    agent: str = ""
+    from_m: NonNeg
+    to_m: NonNeg
+    litres: NonNeg = 0.0
+    entry_lon: Lon
+    entry_lat: Lat
+    exit_lon: Lon
+    exit_lat: Lat
+
+
 class DroneState(msgspec.Struct, frozen=True, kw_only=True):
     at: str  # a base or region name; "" when between locations (then distances hold "here")
     lon: Lon
@@ -33,7 +103,7 @@ class DroneState(msgspec.Struct, frozen=True, kw_only=True):
     battery_pct: Pct
     airborne: bool = False
     tank_agent: str = ""
-    tank_loads: Annotated[int, msgspec.Meta(ge=0)] = 0
+    tank_l: NonNeg = 0.0
     camera_clean: bool = True
 
 
@@ -49,6 +119,8 @@ class PlanningProblem(Message, frozen=True, kw_only=True, tag="problem"):
     achieved: list[Goal] = []
     distances: list[Distance] = []
     coverage: list[RegionCost] = []
+    patterns: list[PatternCost] = []  # the goals' own patterns (sorties); else coverage
+    progress: list[Progress] = []  # coverage goals interrupted part-way
     reason: str = "initial"  # why this problem: initial, fault, goals_changed, ...
     engine: EngineName = "auto"
     previous_plan_id: str = ""
@@ -81,6 +153,7 @@ class Plan(Message, frozen=True, kw_only=True, tag="plan"):
     makespan_s: NonNeg
     planner: str
     validated: bool
+    chunks: list[Chunk] = []  # the sortie locations the actions name
     same_as_previous: bool = False
     wall_plan_time_s: NonNeg = 0.0  # wall clock: excluded from replay comparison (wall_* fields)
 

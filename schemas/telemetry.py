@@ -19,8 +19,9 @@ class Telemetry(Message, frozen=True, kw_only=True, tag="telemetry"):
     vz_mps: float = 0.0  # up
     battery_pct: Pct
     voltage_v: NonNeg = 0.0
-    tank_loads: Annotated[int, msgspec.Meta(ge=0)] = 0
+    tank_l: NonNeg = 0.0  # litres of agent left
     tank_agent: str = ""
+    sprayer_on: bool = False
     camera_clean: bool = True
     mode: FlightMode = "landed"
     armed: bool = False
@@ -28,6 +29,17 @@ class Telemetry(Message, frozen=True, kw_only=True, tag="telemetry"):
     distance_m: NonNeg = 0.0  # odometer since the mission started
     wind_east_mps: float = 0.0
     wind_north_mps: float = 0.0
+
+
+class Photo(Message, frozen=True, kw_only=True, tag="photo"):
+    """The camera fired (MAVLink CAMERA_FEEDBACK): where, how high above the ground, heading of
+    the image's top edge (degrees clockwise from north). The footprint follows from the camera."""
+
+    index: Annotated[int, msgspec.Meta(ge=0)]
+    lon: Lon
+    lat: Lat
+    alt_m: float
+    heading_deg: float
 
 
 class GeofenceViolation(Message, frozen=True, kw_only=True, tag="geofence_violation"):
@@ -45,4 +57,4 @@ class VehicleEvent(Message, frozen=True, kw_only=True, tag="vehicle_event"):
     text: str
 
 
-VehicleStatus = Telemetry | GeofenceViolation | VehicleEvent
+VehicleStatus = Telemetry | Photo | GeofenceViolation | VehicleEvent

@@ -38,6 +38,12 @@ class FlyRoute(_Command, frozen=True, kw_only=True, tag="fly_route"):
     speed_mps: Speed
     alt_m: Annotated[float, msgspec.Meta(gt=0.0, le=500.0)] = 30.0
     task: Literal["transit", "survey", "spray"] = "transit"
+    # Survey: fire the camera every trigger_m metres along the working segments (MAVLink
+    # DO_SET_CAM_TRIGG_DIST); spray: litres per metre while the sprayer is on.
+    trigger_m: NonNeg = 0.0
+    spray_l_per_m: NonNeg = 0.0
+    # Per segment (waypoint i to i+1): camera/sprayer working; empty = working on every one.
+    working: list[bool] = []
 
 
 class Recharge(_Command, frozen=True, kw_only=True, tag="recharge"):

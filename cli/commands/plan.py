@@ -46,7 +46,10 @@ def parser(prog: str) -> ArgParser:
 
 
 def build_problem(args: Any) -> PlanningProblem:
-    from harpia.services.paths.table import distance_table
+    from harpia.schemas.routing.collision import collision_model
+    from harpia.schemas.sensors import mission_patterns
+    from harpia.services.paths import patterns
+    from harpia.services.paths.table import MARGIN_M, distance_table
 
     if not 0.0 < args.health <= 1.0:
         raise InputError(f"--health {args.health}: must be in (0, 1]")
@@ -56,7 +59,8 @@ def build_problem(args: Any) -> PlanningProblem:
     profile = load_profile(args.drone)
     mission = load_mission(args.mission, fmap, profile)
     dists, cov = distance_table(fmap, profile)
-    return problem_from_mission(fmap, profile, mission, args.health, dists, cov, uav=args.uav)
+    pats = patterns.costs(fmap, profile, collision_model(fmap, MARGIN_M), mission_patterns(mission))
+    return problem_from_mission(fmap, profile, mission, args.health, dists, cov, uav=args.uav, patterns=pats)
 
 
 def emit_pddl(problem: PlanningProblem, out_dir: str) -> list[str]:

@@ -1,7 +1,9 @@
-"""`harpia replay FILE [--json] [--check]`: what a recording holds, per channel.
+"""`harpia replay FILE [--json] [--check] [--coverage]`: what a recording holds, per channel.
 
 Prints a table (count, first/last sim time, rate) and says whether the file was truncated.
-`--json` prints one JSON object instead. A bad file exits 2 with one line.
+`--coverage` prints, per coverage goal, the share of its region the photos or the sprayed swath
+cover (replay/coverage.py), photos taken, litres sprayed and whether it is achieved (covered
+≥ 99 %). `--json` prints one JSON object instead. A bad file exits 2 with one line.
 """
 
 from __future__ import annotations
@@ -79,6 +81,29 @@ def print_table(s: dict[str, Any]) -> None:
         print(f"{c['key']:<{w}}  {c['count']:>8}  {c['first_s']:>10.3f}  {c['last_s']:>10.3f}  {c['rate_hz']:>9.3f}")
 
 
+def coverage(rec: Recording, as_json: bool) -> int:
+    from harpia.replay.coverage import ACHIEVED, coverage_report, format_table
+
+    rows = coverage_report(rec)
+    if as_json:
+        print_json(
+            {
+                "file": rec.path,
+                "complete": rec.complete,
+                "threshold": ACHIEVED,
+                "goals": [r.as_dict() for r in rows],
+            }
+        )
+        return 0
+    done = sum(r.achieved for r in rows)
+    print(f"{rec.path}: {len(rows)} coverage goals, {done} achieved (covered >= {ACHIEVED:.0%})")
+    if not rec.complete:
+        print(f"TRUNCATED: the file has no summary ({rec.truncation}); read up to the last complete chunk")
+    if rows:
+        print("\n".join(format_table(rows)))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
     ap = ArgParser(prog=prog, description="what a recording holds; --check re-runs the service cores on it")
     ap.add_argument("file", help="an MCAP recording")
@@ -99,7 +124,14 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
     ap.add_argument(
         "--foxglove-layout", default="", metavar="OUT.json", help="write a Foxglove/Lichtblick layout for this file"
     )
+    ap.add_argument(
+        "--coverage",
+        action="store_true",
+        help="per coverage goal: share of the region covered, photos, litres, achieved (>= 99 %%)",
+    )
     args = ap.parse_args(argv)
+    if args.coverage and (args.check or args.plot or args.foxglove_layout):
+        ap.error("--coverage excludes --check, --plot and --foxglove-layout")
     if (args.exact or args.tolerance is not None) and not args.check:
         ap.error("--exact and --tolerance go with --check")
     if args.exact and args.tolerance is not None:
@@ -125,6 +157,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "harpia replay") -> int:
 
             print(f"wrote {plot(rec, args.plot)}")
             return 0
+        if args.coverage:
+            return coverage(rec, args.json)
         s = summary(rec)
         if args.json:
             print_json(s)

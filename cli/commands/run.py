@@ -38,10 +38,10 @@ from harpia.services.mesh.ports import free_port
 
 DEMO_MISSION = "demo_mission.json"
 # The mission summary's status -> the exit status (anything else: 1).
-EXIT_BY_STATUS = {"completed": 0, "aborted": 1, "infeasible": 3}
+EXIT_BY_STATUS = {"completed": 0, "partial": 5, "aborted": 1, "infeasible": 3}
 EXIT_STATUS = (
-    "exit status: 0 the mission completed; 1 it aborted, also when it landed with only part of its "
-    "goals achieved (the summary's reason says why); 2 bad input (one line naming the fault); "
+    "exit status: 0 the mission completed; 5 partial: it landed safely at its end base without some "
+    "goals (dropped_goals says which and why); 1 it aborted; 2 bad input (one line naming the fault); "
     "3 infeasible (no plan achieves the goals); 4 the mesh did not answer (no summary within --timeout)"
 )
 # The service the MAVLink bridge stands in for (the registry's alternative to it).
@@ -326,6 +326,8 @@ def summary_json(s: MissionSummary, wall: float, mcap: str) -> dict[str, Any]:
         "mission_time_s": round(s.mission_time_s, 1),
         "wall_time_s": round(wall, 2),
         "mcap": mcap,
+        "dropped_goals": [msgspec.to_builtins(d) for d in s.dropped_goals],
+        "goals": [msgspec.to_builtins(g) for g in s.goals],
     }
 
 
@@ -338,6 +340,16 @@ def _print_summary(o: dict[str, Any]) -> None:
         f"  planning    mean {o['plan_time_s']['mean']} s, max {o['plan_time_s']['max']} s; routes {o['path_planners']}"
     )
     print(f"  no-fly-zone violations {o['nfz_violations']}")
+    for g in o.get("goals", []):
+        goal = g["goal"]
+        what = f"{goal['action']} {goal['region']}" + (f" ({goal['agent']})" if goal.get("agent") else "")
+        print(
+            f"  goal        {what}: {'achieved' if g['achieved'] else 'NOT achieved'}, covered {g['covered_pct']:.1f} %, "
+            f"{g['photos']} photos, {g['litres']:.1f} l, {g['sorties']} sorties"
+        )
+    for d in o.get("dropped_goals", []):
+        goal = d["goal"]
+        print(f"  dropped     {goal['action']} {goal['region']}: {d['reason']}")
     if o.get("memory_peak_mb"):
         print(f"  memory      {o['memory_peak_total_mb']} MB peak RSS over {len(o['memory_peak_mb'])} processes")
     print(f"  recording   {o['mcap']}")

@@ -22,6 +22,7 @@ from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove, MissionSpec
 from harpia.schemas.mission import LogMessage, MissionSummary
 from harpia.schemas.missionfile import check_goal, check_mission
 from harpia.schemas.paths import DistanceReply, DistanceRequest
+from harpia.schemas.sensors import mission_patterns
 from harpia.schemas.planning import DroneState, PlanningProblem
 from harpia.schemas.topics import GOALS_ACCEPTED, LOG, PATHS_REQUEST, PLANNING_PROBLEM
 from harpia.services.mesh.runner import LogLevel, Out
@@ -65,6 +66,7 @@ def initial_problem(s: GoalsState, start: MissionStart, spec: MissionSpec, reply
         state=DroneState(at=spec.start, lon=lon, lat=lat, battery_pct=100.0),
         distances=reply.distances,
         coverage=reply.coverage,
+        patterns=reply.patterns,
         reason="initial",
         engine=start.engine,
     )
@@ -83,7 +85,7 @@ def step(s: GoalsState, topic: str, msg: Any, now: float) -> tuple[GoalsState, O
             return s, out
         n = s.requests + 1
         s = replace(s, spec=spec, start=msg, goals=tuple(spec.goals), requests=n, expect_req=n)
-        out.append((PATHS_REQUEST, DistanceRequest(req_id=s.expect_req)))
+        out.append((PATHS_REQUEST, DistanceRequest(req_id=s.expect_req, patterns=mission_patterns(spec))))
         out.append(_log("info", f"mission {spec.name!r} accepted: {len(spec.goals)} goals; asking for route lengths"))
     elif isinstance(msg, DistanceReply) and msg.req_id == s.expect_req and s.spec and s.start:
         spec, start = s.spec, s.start

@@ -28,7 +28,9 @@ from harpia.schemas.vehicle import (
     Takeoff,
 )
 from harpia.services.mission.expand import destination, expand
-from harpia.services.mission.legs import route_length, split_route
+from harpia.schemas.sensors import spray_geometry
+from harpia.services.mission import progress
+from harpia.services.mission.legs import route_length, split_flagged, split_route
 from harpia.services.mission.replan import after_return, finish, request_replan, start_return
 from harpia.services.mission.state import (
     MAX_FAILED_ACTIONS,
@@ -77,7 +79,7 @@ def next_action(s: MissionState, now: float, out: Out) -> None:
         end = s.problem.mission.end
         if t is not None and t.mode == "landed" and t.at_base == end and s.dropped:
             names = ", ".join(goal_name(g) for g in s.dropped)
-            finish(s, "aborted", f"landed at {end} without {len(s.dropped)} goals beyond the battery: {names}", out)
+            finish(s, "partial", f"landed at {end} without {len(s.dropped)} goals beyond the battery: {names}", out)
         elif t is not None and t.mode == "landed" and t.at_base == end:
             finish(s, "completed", "", out)
         else:
@@ -134,12 +136,11 @@ def _on_mid_decision(s: MissionState, d: FaultDecision, out: Out) -> None:
     # when its end is still safe to reach (the boundary's question replans), else returns now.
     if d.decision == "return" or (d.decision == "replan" and d.p_next < 0.5):
         s.chunks = []
+        progress.interrupted(s, s.chunk_total_m - s.chunk_left_m)
         start_return(s, f"fault detection (mid-route): {d.reason}", out, from_here=True)
         return
     s.phase = "acting"
-    s.cmds = [s.chunks.pop(0)]
-    s.chunk_left_m -= route_length(s.fmap, s.cmds[0].waypoints)  # type: ignore[attr-defined]
-    _send(s, out)
+    _send_piece(s, out)
 
 
 def on_decision(s: MissionState, d: FaultDecision, now: float, out: Out) -> None:
@@ -200,9 +201,13 @@ def _run_step(s: MissionState, now: float, out: Out) -> None:
         )
         return
     elif st.kind == "coverage":
+        assert s.plan is not None
         rid = next_id(s)
         s.expect_req = rid
-        out.append((PATHS_REQUEST, CoverageRequest(req_id=rid, region=st.target, task=st.task)))  # type: ignore[arg-type]
+        _, key, ch = progress.action_goal(s, s.plan.actions[s.index])
+        progress.begin(s, key, ch.from_m if ch is not None else 0.0)
+        req = CoverageRequest.of(rid, key[0], ch.from_m if ch is not None else 0.0, ch.to_m if ch is not None else 0.0)
+        out.append((PATHS_REQUEST, req))
         return
     elif st.kind == "land":
         s.cmds = [Land(cmd_id=next_id(s))]
@@ -238,21 +243,40 @@ def on_path(s: MissionState, r: RouteReply | CoverageReply, out: Out) -> None:
         _send(s, out)
         return
     st = s.steps[s.step_i]
-    alt = p.transit_alt_m
-    if st.task == "survey":
-        alt = p.camera.survey_alt_m
-    elif st.task == "spray":
-        alt = p.tank.spray_alt_m
-    # Transit and survey routes fly chunk by chunk with a fault check in between (legs.py); a
-    # spray is one FlyRoute because the vehicle spends one tank load per spraying route.
-    pieces = [r.waypoints] if st.task == "spray" else split_route(s.fmap, r.waypoints)
-    s.chunks = [
-        FlyRoute(cmd_id=next_id(s), waypoints=w, speed_mps=p.cruise_speed_mps, alt_m=alt, task=st.task) for w in pieces
-    ]
+    # Every route flies piece by piece with a fault check in between (legs.py); a coverage
+    # pattern's pieces keep its payload flags, speed and altitude.
+    if isinstance(r, CoverageReply):
+        s.cov_approach_m, s.cov_pattern_m = r.approach_m, r.pattern_m
+        per_m = 0.0
+        if st.task == "spray" and s.plan is not None:
+            per_m = spray_geometry(p, progress.action_goal(s, s.plan.actions[s.index])[0]).litres_per_m
+        s.chunks = [
+            FlyRoute(
+                cmd_id=next_id(s),
+                waypoints=w,
+                speed_mps=r.speed_mps or p.cruise_speed_mps,
+                alt_m=r.alt_m or p.transit_alt_m,
+                task=st.task,
+                trigger_m=r.trigger_m,
+                spray_l_per_m=per_m,
+                working=f,
+            )
+            for w, f in split_flagged(s.fmap, r.waypoints, r.working)
+        ]
+    else:
+        s.chunks = [
+            FlyRoute(cmd_id=next_id(s), waypoints=w, speed_mps=p.cruise_speed_mps, alt_m=p.transit_alt_m, task="transit")
+            for w in split_route(s.fmap, r.waypoints)
+        ]
     s.chunk_total_m = route_length(s.fmap, r.waypoints)
     s.chunk_left_m = s.chunk_total_m
+    _send_piece(s, out)
+
+
+def _send_piece(s: MissionState, out: Out) -> None:
     s.cmds = [s.chunks.pop(0)]
-    s.chunk_left_m -= route_length(s.fmap, s.cmds[0].waypoints)  # type: ignore[attr-defined]
+    s.cov_piece_m = route_length(s.fmap, s.cmds[0].waypoints)  # type: ignore[attr-defined]
+    s.chunk_left_m -= s.cov_piece_m
     _send(s, out)
 
 
@@ -297,10 +321,10 @@ def _action_done(s: MissionState, now: float, out: Out) -> None:
             ActionFeedback(plan_id=s.plan.plan_id, index=s.index, status="succeeded", battery_pct=battery),
         )
     )
-    if a.name == "take_image":
-        _achieve(s, Goal(action="take_image", region=a.args[0]))
-    elif a.name == "pulverize_region":
-        _achieve(s, Goal(action="pulverize", region=a.args[0], agent=a.args[1]))
+    if a.name in ("take_image", "pulverize_region"):
+        g = progress.completed(s, a)
+        if g is not None:
+            _achieve(s, g)
     s.here = destination(a, s.here)
     s.index += 1
     next_action(s, now, out)
@@ -315,6 +339,7 @@ def _action_failed(s: MissionState, reason: str, out: Out) -> None:
     assert s.plan is not None
     s.failures += 1
     s.chunks = []
+    progress.interrupted(s, s.chunk_total_m - s.chunk_left_m - s.cov_piece_m)
     battery = s.tel.battery_pct if s.tel else 0.0
     out.append(
         (

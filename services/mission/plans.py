@@ -70,6 +70,7 @@ def on_plan(s: MissionState, m: Plan | PlanFailure, now: float, out: Out) -> Non
             for g in drop:
                 s.goals.remove(g)
                 s.dropped.append(g)
+                s.dropped_why.append(m.reason)
             out.append(log_msg("warning", f"goals dropped ({m.reason}): {', '.join(goal_name(g) for g in drop)}"))
             request_replan(s, f"goals dropped: {m.reason}", s.rate_est or None, out)
             return

@@ -8,10 +8,11 @@ lands replans), so they live together.
 from __future__ import annotations
 
 import msgspec
-from harpia.schemas.mission import MissionSummary, PlannerCount
+from harpia.schemas.mission import DroppedGoal, MissionSummary, PlannerCount
 from harpia.schemas.paths import RouteRequest
 from harpia.schemas.planning import DroneState
 from harpia.schemas.topics import MISSION_STATUS, PATHS_REQUEST, PLANNING_PROBLEM
+from harpia.services.mission import progress
 from harpia.services.mission.state import (
     MAX_RETURNS,
     MissionState,
@@ -35,14 +36,15 @@ def request_replan(s: MissionState, reason: str, discharge: float | None, out: O
     t = s.tel
     if t.mode == "landed" and t.at_base:
         s.here = t.at_base  # e.g. the vehicle's own failsafe took it home while the link was down
+    prog, on_pattern = progress.problem_progress(s)
     state = DroneState(
-        at=s.here,
+        at="" if on_pattern else s.here,
         lon=t.lon,
         lat=t.lat,
         battery_pct=t.battery_pct,
         airborne=t.mode != "landed",
         tank_agent=t.tank_agent,
-        tank_loads=t.tank_loads,
+        tank_l=t.tank_l,
         camera_clean=t.camera_clean,
     )
     mission = msgspec.structs.replace(
@@ -55,6 +57,7 @@ def request_replan(s: MissionState, reason: str, discharge: float | None, out: O
         state=state,
         achieved=[g for g in s.achieved if g in s.goals],
         discharge_pct_s=discharge if discharge else s.problem.discharge_pct_s,
+        progress=prog,
         reason=reason,
         previous_plan_id=s.plan.plan_id if s.plan else "",
         t=0.0,
@@ -133,6 +136,7 @@ def finish(s: MissionState, status: Outcome, reason: str, out: Out) -> None:
         nfz_violations=s.violations,
         distance_m=t.distance_m if t else 0.0,
         mission_time_s=t.t if t else 0.0,
+        dropped_goals=[DroppedGoal(goal=g, reason=r) for g, r in zip(s.dropped, s.dropped_why, strict=False)],
     )
     out.append(status_msg(s, status, reason))
     out.append((MISSION_STATUS, summary))

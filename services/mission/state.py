@@ -18,7 +18,7 @@ from harpia.schemas.goals import Goal, GoalAdd, GoalRemove
 from harpia.schemas.mission import LogMessage, MissionStatus
 from harpia.schemas.mission import MissionState as StatusState
 from harpia.schemas.paths import PlannerName
-from harpia.schemas.planning import Plan, PlanningProblem
+from harpia.schemas.planning import PatternSpec, Plan, PlanningProblem
 from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.topics import LOG, MISSION_STATUS
 from harpia.schemas.vehicle import FlyRoute
@@ -33,7 +33,7 @@ from harpia.services.mission.expand import Step
 # word at an action boundary / between two chunks of a long route; acting: running an action's
 # steps; returning: flying to the nearest base; done: the summary is out.
 Phase = Literal["waiting", "planning", "ready", "fault", "fault-mid", "acting", "returning", "done"]
-Outcome = Literal["completed", "aborted", "infeasible"]
+Outcome = Literal["completed", "partial", "aborted", "infeasible"]
 
 MAX_SAME_PLANS = 2  # a replan that yields the same plan twice ends the mission
 DETOUR = 1.25  # straight line to a base -> route length, when no route table row applies
@@ -83,6 +83,16 @@ class MissionState:
     returns: int = 0  # flights home on fault detection's word, each followed by a replan
     rate_est: float = 0.0  # fault detection's latest discharge estimate (%/s), 0 = none yet
     dropped: list[Goal] = field(default_factory=list)  # goals found beyond the battery in flight
+    dropped_why: list[str] = field(default_factory=list)  # the reason of each, same order
+    # Coverage across sorties (progress.py): metres of each goal's pattern done, and the
+    # coverage running now (its key, where along the pattern its route starts, the route's
+    # way in before the pattern, the pattern's length; cov_piece_m: the piece flying now).
+    progress: dict[tuple[PatternSpec, str], float] = field(default_factory=dict)
+    cov_key: tuple[PatternSpec, str] | None = None
+    cov_from_m: float = 0.0
+    cov_approach_m: float = 0.0
+    cov_pattern_m: float = 0.0
+    cov_piece_m: float = 0.0
     end_status: Outcome | Literal[""] = ""
     end_reason: str = ""
 
@@ -143,6 +153,12 @@ def goal_text(m: GoalAdd | GoalRemove) -> str:
 
 
 def geo(s: MissionState, name: str) -> GeoPoint:
+    """A location's point: a base or region of the map, or a sortie's chunk of the plan (where
+    the drone enters it)."""
+    if s.plan is not None and name not in s.fmap.bases and name not in s.fmap.regions:
+        for c in s.plan.chunks:
+            if c.name == name:
+                return GeoPoint(lon=c.entry_lon, lat=c.entry_lat)
     lon, lat = s.fmap.to_wgs84(*s.fmap.location(name))
     return GeoPoint(lon=lon, lat=lat)
 

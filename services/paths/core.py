@@ -7,6 +7,8 @@ comparison) is left at 0 here: the shell measures it around the step.
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -25,12 +27,14 @@ from harpia.schemas.paths import (
     RouteReply,
     RouteRequest,
 )
+from harpia.schemas.planning import PatternCost, PatternSpec
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
+from harpia.schemas.sensors import survey_geometry
 from harpia.schemas.topics import PATHS_REPLY, PATHS_REQUEST
 from harpia.services.mesh.runner import Out
-from harpia.services.paths import planners
-from harpia.services.paths.coverage import coverage
+from harpia.services.paths import patterns, planners
+from harpia.services.paths.coverage import spec_goal
 from harpia.services.paths.selector import KnnModel
 from harpia.services.paths.selector import choose as choose_planner
 from harpia.services.paths.table import distance_table, distance_table_with
@@ -94,20 +98,48 @@ def on_route(st: PathsState, req: RouteRequest) -> RouteReply:
 
 
 def on_coverage(st: PathsState, req: CoverageRequest) -> CoverageReply:
+    fail = msgspec.structs.replace
+    base = CoverageReply(req_id=req.req_id, region=req.region, task=req.task, ok=False)
+    spec = req.spec()
     try:
-        r = coverage(st.fmap, req.region, req.task, st.profile, st.cmodel)
+        built = patterns.build(st.fmap, st.profile, st.cmodel, spec)
     except InputError as e:
-        return CoverageReply(req_id=req.req_id, region=req.region, task=req.task, ok=False, reason=str(e))
-    if isinstance(r, NoRoute):
-        return CoverageReply(req_id=req.req_id, region=req.region, task=req.task, ok=False, reason=r.reason)
+        return fail(base, reason=str(e))
+    if isinstance(built, NoRoute):
+        return fail(base, reason=built.reason)
+    pat, tour, cost = built
+    if req.to_m > 0.0:
+        pts, working = patterns.piece(pat, req.from_m, req.to_m)
+        length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(pts))
+        approach, start = 0.0, min(req.from_m, cost.length_m)
+    else:
+        pts, working, length = list(tour.route.points), list(tour.working), tour.route.length_m
+        approach, start = tour.approach_m, 0.0
+    trigger = 0.0
+    if req.task == "survey":
+        trigger = survey_geometry(st.profile, spec_goal(spec), f"region {req.region}").trigger_m
     return CoverageReply(
         req_id=req.req_id,
         region=req.region,
         task=req.task,
         ok=True,
-        waypoints=_geo(st.fmap, r.points),
-        length_m=r.length_m,
+        waypoints=_geo(st.fmap, pts),
+        working=working,
+        length_m=length,
+        alt_m=cost.alt_m,
+        speed_mps=cost.speed_mps,
+        trigger_m=trigger,
+        approach_m=approach,
+        pattern_from_m=start,
+        pattern_m=cost.length_m,
     )
+
+
+def _pattern_costs(st: PathsState, specs: list[PatternSpec]) -> tuple[list[PatternCost], str]:
+    try:
+        return patterns.costs(st.fmap, st.profile, st.cmodel, specs), ""
+    except InputError as e:
+        return [], str(e)
 
 
 def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
@@ -124,7 +156,10 @@ def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
         keep = set(req.names) | set(extra)
         dists = [x for x in dists if x.a in keep and x.b in keep]
         costs = [c for c in costs if c.region in keep]
-    return DistanceReply(req_id=req.req_id, ok=True, distances=dists, coverage=costs)
+    pats, why = _pattern_costs(st, req.patterns)
+    if why:
+        return DistanceReply(req_id=req.req_id, ok=False, reason=why)
+    return DistanceReply(req_id=req.req_id, ok=True, distances=dists, coverage=costs, patterns=pats)
 
 
 def step(st: PathsState, topic_name: str, msg: Any, now: float) -> tuple[PathsState, Out]:

@@ -1,136 +1,218 @@
-"""Coverage patterns: a lawnmower over a region, as a closed tour from and to the region's point.
+"""Coverage patterns: headland passes and boustrophedon sweeps over a region, entry to exit.
 
-Lines run parallel to the long side of the region's minimum rotated rectangle (fewest turns).
-Spacing: for a survey, the camera footprint across track, `2 h tan(fov_x / 2)`, times
-`1 - overlap`; for spraying, the tank's swath. Each line is clipped to `region ∩ free space`
-(free space already excludes the buffered no-fly zones), the pieces are flown boustrophedon, and
-every connection that a straight leg cannot make is routed with the visibility graph. The tour
-starts and ends at `fmap.location(region)`; its length, connections included, is the task
-planner's cost of the action, and the mission flies exactly these waypoints.
+Spacing: for a survey, the camera footprint across track times (1 - side overlap)
+(schemas/sensors.py); for spraying, the tank's swath. The area covered is `region ∩ free space`
+(free space already excludes the buffered no-fly zones). With `spec.headland = k`, k passes run
+along the inside of that area's boundary first (headland.py); the rest is decomposed into cells
+(cells.py: one cell when convex), and choice.py picks the cells' sweep directions and their
+order by the least modelled flight time, turns included (kinematics.py), over every edge
+direction and a 5° grid, folded and tie-broken so that GEOS releases agree. Sweep lines reach
+the area's edge under their whole swath (sweep.py) and are clipped to free space; connections
+that a straight leg cannot make are routed with the visibility graph. `tour` closes the pattern
+from and to `fmap.location(region)`; its length, connections included, is the task planner's
+cost of the action, and the mission flies exactly these waypoints.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
 import shapely
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
+from harpia.schemas.goals import Goal, Overlap
+from harpia.schemas.planning import PatternSpec
 from harpia.schemas.routing import visgraph
 from harpia.schemas.routing.collision import CollisionModel
-from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult, dedupe
+from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
+from harpia.schemas.sensors import spray_geometry, survey_geometry
+from harpia.services.paths import assemble, quality
+from harpia.services.paths.choice import choose
+from harpia.services.paths.kinematics import extra_time_s, vertex_extra_s
+from harpia.services.paths.sweep import edge_angles, fold
 from shapely import affinity
-from shapely.geometry import LineString, MultiLineString
 from shapely.geometry.base import BaseGeometry
 
 Task = Literal["survey", "spray"]
 NAME = "coverage"
-_MIN_PIECE_M = 1e-3  # pieces shorter than this are tangencies, not lines to fly
+CUT_PASS_BELOW = 0.995  # swath coverage under which a cut area also gets its cut-edge pass
 
 
-def line_spacing(profile: DroneProfile, task: Task) -> float:
+@dataclass(frozen=True)
+class Pattern:
+    """A region's open coverage pattern, entry to exit, collision-free."""
+
+    points: tuple[XY, ...]
+    working: tuple[bool, ...]  # per segment: on a sweep line (camera/sprayer working) or a connection
+    spacing_m: float
+    angle_rad: float  # the sweep direction in the local frame (of the largest cell)
+    cells: int = 1  # boustrophedon cells swept one after the other
+    headland: int = 0  # perimeter passes flown before the sweep
+    cell_angles: tuple[float, ...] = ()  # each cell's direction, in flight order
+
+    @property
+    def cumulative(self) -> list[float]:
+        """Metres along the pattern at each point."""
+        out = [0.0]
+        for a, b in zip(self.points, self.points[1:], strict=False):
+            out.append(out[-1] + math.hypot(b[0] - a[0], b[1] - a[1]))
+        return out
+
+    @property
+    def length_m(self) -> float:
+        return self.cumulative[-1]
+
+    @property
+    def working_m(self) -> float:
+        c = self.cumulative
+        return sum(c[i + 1] - c[i] for i, w in enumerate(self.working) if w)
+
+
+def spec_goal(spec: PatternSpec | None) -> Goal | None:
+    """The survey parameters of a spec as the Goal that sensors.py reads."""
+    if spec is None:
+        return None
+    front = spec.front_overlap * 100.0 if spec.front_overlap >= 0.0 else -1.0
+    side = spec.side_overlap * 100.0 if spec.side_overlap >= 0.0 else -1.0
+    return Goal(action="take_image", region=spec.region, gsd_cm=spec.gsd_cm, overlap=Overlap(front=front, side=side))
+
+
+def line_spacing(profile: DroneProfile, task: Task, spec: PatternSpec | None = None) -> float:
     if task == "survey":
-        cam = profile.camera
-        footprint = 2.0 * cam.survey_alt_m * math.tan(math.radians(cam.fov_x_deg) / 2.0)
-        return float(footprint * (1.0 - cam.overlap))
+        return survey_geometry(profile, spec_goal(spec), f"region {spec.region}" if spec else "camera").spacing_m
     if task == "spray":
         return float(profile.tank.swath_m)
     raise InputError(f"task {task!r}: must be survey or spray")
 
 
 def long_side_angle(poly: BaseGeometry) -> float:
-    """Direction (radians) of the long side of the minimum rotated rectangle."""
-    rect = poly.minimum_rotated_rectangle
-    if rect.geom_type != "Polygon":
-        return 0.0
-    c = np.asarray(rect.exterior.coords)[:5, :2]
-    sides = np.diff(c, axis=0)
-    k = int(np.argmax(np.hypot(sides[:, 0], sides[:, 1])))
-    # A side and its opposite are the same direction, but which one comes first depends on the
-    # rectangle's starting vertex, which GEOS releases choose differently (3.11 and 3.14 differ):
-    # fold into [0, pi) so that the pattern does not flip with the library. Sides within 1e-9 of
-    # pi are horizontal ones that rounding pushed below zero: they fold to 0, not to pi.
-    theta = math.atan2(float(sides[k, 1]), float(sides[k, 0])) % math.pi
-    return 0.0 if math.pi - theta < 1e-9 else theta
+    """Direction (radians, folded into [0, pi)) of the long side of the minimum-area bounding
+    rectangle, found over the convex hull's edge directions (rotating calipers) rather than with
+    GEOS's minimum_rotated_rectangle, whose vertex order differs between GEOS releases. The
+    bench's reference direction: the pattern itself uses `choice.choose`."""
+    hull = poly.convex_hull
+    best: tuple[float, float] | None = None  # (area, angle of the long side)
+    for a in edge_angles(hull):
+        rot = affinity.rotate(hull, -a, origin=(0.0, 0.0), use_radians=True)
+        x0, y0, x1, y1 = rot.bounds
+        w, h = x1 - x0, y1 - y0
+        side = a if w >= h else fold(a + math.pi / 2.0)
+        area = w * h
+        if best is None or area < best[0] * (1.0 - 1e-9) or (area <= best[0] * (1.0 + 1e-9) and side < best[1]):
+            best = (area, side)
+    return 0.0 if best is None else best[1]
 
 
-def _pieces(geom: BaseGeometry) -> list[tuple[float, float]]:
-    """x-intervals of a horizontal line's intersection with the area."""
-    out: list[tuple[float, float]] = []
-    parts = geom.geoms if isinstance(geom, MultiLineString) or hasattr(geom, "geoms") else [geom]
-    for g in parts:
-        if isinstance(g, LineString) and g.length > _MIN_PIECE_M:
-            xs = [c[0] for c in g.coords]
-            out.append((min(xs), max(xs)))
-    return sorted(out)
+def pattern_speed(profile: DroneProfile, task: Task, spec: PatternSpec | None = None) -> float:
+    """The speed the pattern is flown at (the camera's trigger rate or the pump's flow may cap it)."""
+    if task == "survey":
+        return survey_geometry(profile, spec_goal(spec), f"region {spec.region}" if spec else "camera").speed_mps
+    return spray_geometry(profile).speed_mps
 
 
-def sweep_lines(area: BaseGeometry, spacing: float) -> list[list[tuple[float, float, float]]]:
-    """Per line (bottom to top): its pieces (y, x0, x1) inside `area`, in a frame where lines are horizontal."""
-    minx, miny, maxx, maxy = area.bounds
-    height = maxy - miny
-    n = max(1, math.ceil(height / spacing - 1e-9))
-    # n lines centred in the band: the outer ones half a spacing (or less) from the edges.
-    ys = miny + height / 2.0 + (np.arange(n) - (n - 1) / 2.0) * (height / n if n > 1 else 0.0)
-    lines = shapely.linestrings([[(minx - 1.0, y), (maxx + 1.0, y)] for y in ys])
-    cuts = shapely.intersection(lines, area)
-    return [[(float(y), a, b) for a, b in _pieces(g)] for y, g in zip(ys, cuts, strict=True)]
+def turn_time_s(pattern: Pattern, profile: DroneProfile, speed_mps: float) -> float:
+    """The seconds a pattern's corners cost beyond length / speed (kinematics.py's model)."""
+    return extra_time_s(pattern.points, speed_mps, profile.max_accel_mps2)
 
 
-def coverage(fmap: FarmMap, region: str, task: Task, profile: DroneProfile, cmodel: CollisionModel) -> RouteResult:
+def turn_times_s(pattern: Pattern, profile: DroneProfile, speed_mps: float) -> list[float]:
+    """The same, per point of the pattern (they add up to turn_time_s)."""
+    return vertex_extra_s(pattern.points, speed_mps, profile.max_accel_mps2)
+
+
+def pattern(
+    fmap: FarmMap,
+    region: str,
+    task: Task,
+    profile: DroneProfile,
+    cmodel: CollisionModel,
+    spec: PatternSpec | None = None,
+) -> Pattern | NoRoute:
+    """The open pattern over `region ∩ free space`: headland passes, then the cells' sweeps in
+    the order and directions of least modelled time, then (spraying an area that a no-fly
+    zone's margin or the map's boundary cuts, when the sweep alone leaves more than
+    1 - CUT_PASS_BELOW unsprayed) a pass along the cut edges, where sweep lines cannot reach."""
     if region not in fmap.regions:
         raise InputError(f"map {fmap.name!r}: no region named {region!r}")
-    spacing = line_spacing(profile, task)
+    spacing = line_spacing(profile, task, spec)
+    speed = pattern_speed(profile, task, spec)
     poly = fmap.regions[region]
-    theta = long_side_angle(poly)
     area = shapely.make_valid(poly.intersection(cmodel.free))
     if area.is_empty or area.area <= 0.0:
         return NoRoute(f"region {region} lies entirely inside no-fly zones (or their margin)", NAME)
-    rot = affinity.rotate(area, -theta, origin=(0.0, 0.0), use_radians=True)
-    lines = [ln for ln in sweep_lines(rot, spacing) if ln]
-    c, s = math.cos(theta), math.sin(theta)
-
-    def back(x: float, y: float) -> XY:
-        return (c * x - s * y, s * x + c * y)
-
-    legs: list[tuple[XY, XY]] = []
-    for k, pieces in enumerate(lines):
-        ordered = pieces if k % 2 == 0 else [(y, b, a) for y, a, b in reversed(pieces)]
-        legs.extend((back(a, y), back(b, y)) for y, a, b in ordered)
-    if not legs:
+    count = spec.headland if spec is not None else 0
+    runs, flown, interior, here = assemble.headland_runs(area, spacing, count, fmap.location(region))
+    chosen = choose(interior, spacing, speed, profile.max_accel_mps2, here) if not interior.is_empty else None
+    runs += assemble.sweep_runs(chosen, cmodel.free)
+    if runs and task == "spray" and area.area < poly.area * (1.0 - 1e-9):
+        covered = quality.fraction(quality.swath_of_runs(runs, spacing), area)
+        if covered < CUT_PASS_BELOW:
+            runs += assemble.cut_runs(area, poly, runs[-1][-1])
+    if not runs:
         return NoRoute(f"region {region}: no pattern line fits in the free part of the region", NAME)
-    home = fmap.location(region)
-    graph = visgraph.graph_for(cmodel)
-    pts: list[XY] = []
-
-    def connect(p: XY, q: XY) -> bool:
-        """Append the way from p (already last in pts) to q."""
-        if cmodel.segment_ok(p, q):
-            pts.append(q)
-            return True
-        mid = graph.shortest(p, q)
-        if mid is None:
-            return False
-        pts.extend(mid[1:])
-        return True
-
-    first = visgraph.plan(cmodel, home, legs[0][0])
-    if isinstance(first, NoRoute):
-        return NoRoute(f"region {region}: cannot reach the pattern from {home}: {first.reason}", NAME)
-    pts.extend(first.points)
-    for i, (a, b) in enumerate(legs):
-        if i > 0 and not connect(pts[-1], a):
-            return NoRoute(f"region {region}: pattern pieces are not connected in free space", NAME)
-        if not connect(a, b):
-            return NoRoute(f"region {region}: pattern pieces are not connected in free space", NAME)
-    last = visgraph.plan(cmodel, pts[-1], home)
-    if isinstance(last, NoRoute):
-        return NoRoute(f"region {region}: cannot return from the pattern: {last.reason}", NAME)
-    pts.extend(last.points[1:])
-    pts = dedupe(pts)
+    joined = assemble.join(runs, cmodel)
+    if joined is None:
+        return NoRoute(f"region {region}: pattern pieces are not connected in free space", NAME)
+    pts, working = joined
     if not cmodel.route_ok(pts):
         return NoRoute(f"region {region}: internal check failed: the pattern is not collision-free", NAME)
-    return Route.of(pts, NAME)
+    parts = chosen.parts if chosen is not None else ()
+    return Pattern(
+        tuple(pts),
+        tuple(working),
+        spacing,
+        chosen.angle if chosen is not None and parts else 0.0,
+        cells=len(parts),
+        headland=flown,
+        cell_angles=tuple(p.sweep.angle for p in parts),
+    )
+
+
+@dataclass(frozen=True)
+class Tour:
+    """A pattern flown from the region's point and back: what one-sortie coverage flies."""
+
+    route: Route
+    working: tuple[bool, ...]
+    approach_m: float  # from the region's point to the pattern's entry
+
+
+def tour(fmap: FarmMap, region: str, pat: Pattern, cmodel: CollisionModel) -> Tour | NoRoute:
+    home = fmap.location(region)
+    first = visgraph.plan(cmodel, home, pat.points[0])
+    if isinstance(first, NoRoute):
+        return NoRoute(f"region {region}: cannot reach the pattern from {home}: {first.reason}", NAME)
+    last = visgraph.plan(cmodel, pat.points[-1], home)
+    if isinstance(last, NoRoute):
+        return NoRoute(f"region {region}: cannot return from the pattern: {last.reason}", NAME)
+    pts = [*first.points, *pat.points[1:], *last.points[1:]]
+    working = [False] * (len(first.points) - 1) + list(pat.working) + [False] * (len(last.points) - 1)
+    # dedupe drops repeated points (a pattern entry on the region's point): drop their segments too.
+    keep_pts: list[XY] = [pts[0]]
+    keep_w: list[bool] = []
+    for q, w in zip(pts[1:], working, strict=True):
+        if q != keep_pts[-1]:
+            keep_pts.append(q)
+            keep_w.append(w)
+    if not cmodel.route_ok(keep_pts):
+        return NoRoute(f"region {region}: internal check failed: the pattern is not collision-free", NAME)
+    return Tour(Route.of(keep_pts, NAME), tuple(keep_w), first.length_m)
+
+
+def coverage(
+    fmap: FarmMap,
+    region: str,
+    task: Task,
+    profile: DroneProfile,
+    cmodel: CollisionModel,
+    spec: PatternSpec | None = None,
+) -> RouteResult:
+    """The closed tour over a region from its point (the task planner's one-sortie cost)."""
+    pat = pattern(fmap, region, task, profile, cmodel, spec)
+    if isinstance(pat, NoRoute):
+        return pat
+    t = tour(fmap, region, pat, cmodel)
+    return t if isinstance(t, NoRoute) else t.route

@@ -21,6 +21,7 @@ from harpia.schemas.routing.collision import CollisionModel, collision_model, ma
 from harpia.schemas.routing.route import XY, Route
 from harpia.services.paths.coverage import coverage
 
+MARGIN_M = 10.0  # the safety margin around no-fly zones every service uses unless told otherwise
 _TABLES: dict[tuple[str, str, float], tuple[list[Distance], list[RegionCost]]] = {}
 
 

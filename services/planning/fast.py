@@ -24,6 +24,7 @@ from typing import NamedTuple
 from harpia.services.planning.problem import Instance, Task
 
 EPS = 1e-7  # % of battery kept beyond each margin, so exact re-timing never fails a condition
+TANK_EPS_L = 1e-7  # litres kept likewise: float sums of sprays stay within the model's exact ones
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class SearchState(NamedTuple):
     landed: bool
     battery: float  # %
     agent: str  # the agent in the tank ("" = none)
-    loads: int  # sprays of that agent left in the tank
+    loads: float  # litres of that agent left in the tank
     clean: bool  # camera clean
     left: frozenset[int]  # indices into Instance.tasks of the goals not achieved yet
 
@@ -62,7 +63,7 @@ class GoalsLeftInfo(NamedTuple):
 
     work_s: float  # the goals' task time
     entry: tuple[tuple[str, float], ...]  # per region left: (region, its cheapest way in, s)
-    n_sprays: int
+    n_sprays: float  # the litres the sprays need
     agents: frozenset[str]  # the agents the sprays need
     images: bool  # any take_image among them
     regions: frozenset[str]
@@ -86,7 +87,7 @@ _Head = tuple[tuple[Op, ...], SearchState, float]
 # The part of the bound that depends on neither battery nor tank (Domain._fly): (flight and work
 # s the goals left need at least, landing at the end included; the battery % that costs; sprays;
 # the agents they need; any take_image).
-_FlyBound = tuple[float, float, int, frozenset[str], bool]
+_FlyBound = tuple[float, float, float, frozenset[str], bool]
 # Per task, what the fused go_to + task of Domain._tail reads: (region; battery % to leave it for
 # its nearest base, None if none is reachable; duration s; take_image?; agent).
 _TaskInfo = tuple[str, float | None, float, bool, str]
@@ -130,6 +131,12 @@ class Domain:
             if bd is not None:
                 self.home_pct[r] = self.discharge_pct_s * (bd / self.speed_m_s + self.climb_s)
         self.task_s = [inst.task_s(t) for t in inst.tasks]  # per task, its duration
+        # Per task, the litres it sprays (0 for take_image), and the task it must follow: a
+        # goal's sorties are flown in their order (any order covers the field; this one keeps
+        # the search at the goals' size, and resumes where the last sortie stopped).
+        self.litres = [inst.spray_l[t.region] if t.kind == "pulverize_region" else 0.0 for t in inst.tasks]
+        pos = {(t.goal, t.seq): k for k, t in enumerate(inst.tasks)}
+        self.after: list[int] = [pos.get((t.goal, t.seq - 1), -1) if t.seq > 1 else -1 for t in inst.tasks]
         ds = [self.flight_s[x, inst.end] for x in names if x != inst.end and (x, inst.end) in self.flight_s]
         # The cheapest way into mission.end from anywhere else, landing included.
         self.end_entry_s = (min(ds) if ds else math.inf) + self.climb_s
@@ -182,9 +189,9 @@ class Domain:
             if not s.clean:
                 return None
             return SearchState(s.loc, False, after, s.agent, s.loads, True, s.left - {k}), dur
-        if s.loads < 1 or s.agent != t.agent:
+        if s.loads < self.litres[k] + TANK_EPS_L or s.agent != t.agent:
             return None
-        return SearchState(s.loc, False, after, s.agent, s.loads - 1, False, s.left - {k}), dur
+        return SearchState(s.loc, False, after, s.agent, s.loads - self.litres[k], False, s.left - {k}), dur
 
     def recharge(self, s: SearchState) -> Transition | None:
         if not s.landed or s.loc not in self.inst.bases or s.battery >= 100.0:
@@ -233,9 +240,10 @@ class Domain:
                 ds += [self.flight_s[b, r] + self.climb_s for b in self.inst.bases if (b, r) in self.flight_s]
                 entry.append((r, min(ds) if ds else math.inf))
             sprays = [t.agent for t in tasks if t.kind == "pulverize_region"]
+            litres = sum(self.litres[k] for k in sorted(left))
             images = any(t.kind == "take_image" for t in tasks)
             cached = self._left_cache[left] = GoalsLeftInfo(
-                work, tuple(entry), len(sprays), frozenset(sprays), images, regions
+                work, tuple(entry), litres, frozenset(sprays), images, regions
             )
         return cached
 
@@ -271,7 +279,7 @@ class Domain:
         if n_spray:
             usable = s.loads if s.agent in need else 0
             by_agents = len(need) - (1 if s.loads > 0 and s.agent in need else 0)
-            by_loads = math.ceil(max(0, n_spray - usable) / self.tank_capacity)
+            by_loads = math.ceil(max(0.0, n_spray - usable) / self.tank_capacity - 1e-9)
             extra += max(by_agents, by_loads) * self.inst.refill_s
         if images and not s.clean:
             extra += self.inst.clean_s
@@ -283,7 +291,8 @@ class Domain:
         """Option sets for a base stop before task t (recharge, refill agent, clean)."""
         refills: list[str | None] = [None]
         if t.kind == "pulverize_region":
-            if s.agent != t.agent or s.loads == 0:
+            need = self.litres[self.tasks.index(t)]
+            if s.agent != t.agent or s.loads < need + TANK_EPS_L:
                 refills = [t.agent]
             elif s.loads < self.tank_capacity:
                 refills = [None, t.agent]
@@ -318,7 +327,7 @@ class Domain:
         if not s.left:
             self._finish(s, out)
             return out
-        ks = sorted(s.left)
+        ks = [k for k in sorted(s.left) if self.after[k] not in s.left]
         if 0 < nearest < len(ks):
             ks = sorted(ks, key=lambda k: (self.flight_s.get((s.loc, self.tasks[k].region), math.inf), k))[:nearest]
         heads = self._heads(s)
@@ -426,10 +435,10 @@ class Domain:
             # From this very object, as task() does: equal frozensets built along different
             # paths may iterate in different orders, and _left_info sums in that order.
             s2 = SearchState(loc, False, after, s.agent, s.loads, True, s.left - {k})
-        elif s.loads < 1 or s.agent != agent:
+        elif s.loads < self.litres[k] + TANK_EPS_L or s.agent != agent:
             return
         else:
-            s2 = SearchState(loc, False, after, s.agent, s.loads - 1, False, s.left - {k})
+            s2 = SearchState(loc, False, after, s.agent, s.loads - self.litres[k], False, s.left - {k})
         out.append((s2, pre_s + (total + dur), pre + ops + self._task_ops[k][0 if fly else 1]))
 
     def _add(
@@ -451,7 +460,7 @@ class Domain:
 
 
 # A state without its battery: the states Pareto pruning compares on (time, battery).
-_DiscreteKey = tuple[str, bool, str, int, bool, frozenset[int]]
+_DiscreteKey = tuple[str, bool, str, float, bool, frozenset[int]]
 
 
 def _discrete_key(s: SearchState) -> _DiscreteKey:
@@ -517,7 +526,7 @@ def initial_state(inst: Instance) -> SearchState:
         inst.landed0,
         inst.battery0,
         inst.agent0,
-        inst.loads0,
+        inst.tank0,
         inst.clean0,
         frozenset(range(len(inst.tasks))),
     )
@@ -558,7 +567,7 @@ def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 
     with 10k successors, which rarely improves them but bounds the gap (FastResult.bound_s)."""
     dom = Domain(inst)
     start = initial_state(inst)
-    small = len(inst.tasks) <= exact_up_to
+    small = len({t.goal for t in inst.tasks}) <= exact_up_to  # a goal's sorties are in a fixed order
     budget = max_successors if max_successors is not None else (60_000 if small else 10_000)
     best = None
     for near, w in SMALL_BEAMS if small else LARGE_BEAMS:

@@ -12,7 +12,8 @@ from harpia.services.planning.problem import Instance, Task
 
 
 def _goal_label(t: Task) -> str:
-    return t.kind if t.kind == "take_image" else f"pulverize_region ({t.agent})"
+    what = t.kind if t.kind == "take_image" else f"pulverize_region ({t.agent})"
+    return f"{what}, sortie {t.seq}" if t.seq else what
 
 
 def reachable_bases(inst: Instance) -> list[str]:
@@ -82,14 +83,16 @@ def infeasible_reason(inst: Instance) -> str:
         return f"the drone cannot reach a base from {inst.start} with {inst.battery0:.0f} % battery"
     if inst.end not in bases:
         return f"mission end {inst.end} cannot be reached from {inst.start} within the battery"
+    for _, why in inst.unsplittable:
+        return why
     for t in inst.tasks:
         if _from_start(inst, t):
             continue
         need, reach = need_pct(inst, t, bases)
         if reach > 100.0:
-            return f"{t.region} is beyond range even from the nearest base"
+            return f"{t.goal.region} is beyond range even from the nearest base"
         if need > 100.0:
-            return f"{t.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
+            return f"{t.goal.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
     return ""
 
 
@@ -97,11 +100,11 @@ def infeasible_tasks(inst: Instance) -> list[Task]:
     """Every goal that cannot be done on its own from any reachable base (in mission order), so
     that a mission can go on without them when the battery turns out weaker than planned."""
     bases = reachable_bases(inst)
-    out: list[Task] = []
+    out: list[Task] = [t for t, _ in inst.unsplittable]
     for t in inst.tasks:
         if _from_start(inst, t):
             continue
         need, reach = need_pct(inst, t, bases)
-        if reach > 100.0 or need > 100.0:
-            out.append(t)
+        if (reach > 100.0 or need > 100.0) and t.goal not in out:
+            out.append(t.goal)
     return out

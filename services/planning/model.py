@@ -96,7 +96,8 @@ def _domain() -> _Domain:
     base_distance = fl("base_distance", RealType(), l=loc)
     survey = fl("survey_length", RealType(), r=loc)
     spray = fl("spray_length", RealType(), r=loc)
-    tank_loads = fl("tank_loads", RealType())
+    spray_litres = fl("spray_litres", RealType(), r=loc)
+    tank_level = fl("tank_level", RealType())  # litres
     tank_capacity = fl("tank_capacity", RealType())
     tank_agent = fl("tank_agent", RealType())  # agent_id of the loaded agent, 0 = none
     agent_id = fl("agent_id", RealType(), a=agent)
@@ -164,12 +165,12 @@ def _domain() -> _Domain:
     begin(pu)
     pu.add_condition(StartTiming(), at(pu.r))
     pu.add_condition(StartTiming(), is_region(pu.r))
-    pu.add_condition(StartTiming(), GE(tank_loads(), 1))
+    pu.add_condition(StartTiming(), GE(tank_level(), spray_litres(pu.r)))
     pu.add_condition(StartTiming(), Equals(tank_agent(), agent_id(pu.a)))
     pu.add_condition(StartTiming(), GE(to_base_after(pu.r, s), reserve()))
     pu.add_condition(StartTiming(), GE(Minus(battery(), Times(discharge(), s)), region_margin()))
     pu.add_decrease_effect(StartTiming(), battery(), Times(discharge(), s))
-    pu.add_decrease_effect(StartTiming(), tank_loads(), 1)
+    pu.add_decrease_effect(StartTiming(), tank_level(), spray_litres(pu.r))
     pu.add_effect(EndTiming(), pulverized(pu.r, pu.a), True)
     pu.add_effect(EndTiming(), camera_clean(), False)
 
@@ -190,7 +191,7 @@ def _domain() -> _Domain:
     ri.add_condition(StartTiming(), landed())
     # Refilling with another agent replaces the tank's content.
     ri.add_effect(EndTiming(), tank_agent(), agent_id(ri.a))
-    ri.add_effect(EndTiming(), tank_loads(), tank_capacity())
+    ri.add_effect(EndTiming(), tank_level(), tank_capacity())
 
     cc = DurativeAction("clean_camera", b=loc)
     cc.set_fixed_duration(clean_time())
@@ -233,6 +234,7 @@ def build(inst: Instance, name: str = "harpia", metric: bool = True) -> Model:
             init(f["is_region"](o), True)
             init(f["survey_length"](o), q(inst.survey_m[n]))
             init(f["spray_length"](o), q(inst.spray_m[n]))
+            init(f["spray_litres"](o), q(inst.spray_l[n]))
         bd = inst.base_distance(n)
         init(f["base_distance"](o), q(bd) if bd is not None else UNREACHABLE_M)
         for m, o2 in objs.items():
@@ -252,8 +254,8 @@ def build(inst: Instance, name: str = "harpia", metric: bool = True) -> Model:
     init(f["velocity"](), q(inst.speed))
     init(f["climb_time"](), q(inst.climb_s))
     init(f["takeoff_time"](), q(inst.climb_s) if inst.landed0 else 0)
-    init(f["tank_loads"](), inst.loads0)
-    init(f["tank_capacity"](), inst.tank_capacity)
+    init(f["tank_level"](), q(inst.tank0))
+    init(f["tank_capacity"](), q(inst.tank_capacity))
     init(f["tank_agent"](), ids[inst.agent0] if inst.agent0 else 0)
     init(f["refill_time"](), q(inst.refill_s))
     init(f["clean_time"](), q(inst.clean_s))

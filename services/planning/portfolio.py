@@ -21,7 +21,7 @@ from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
 from harpia.services.planning.engines import Engines
 from harpia.services.planning.feasibility import infeasible_reason, infeasible_tasks
 from harpia.services.planning.model import build
-from harpia.services.planning.problem import Instance, Task, instance
+from harpia.services.planning.problem import Instance, Task, goal_task, instance
 from harpia.services.planning.validate import (
     Timed,
     check,
@@ -77,6 +77,7 @@ def _plan(
         makespan_s=span,
         planner=planner,
         validated=True,
+        chunks=list(inst.chunks),
     )
 
 
@@ -98,11 +99,15 @@ def _external(
     return _plan(p, inst, seq, [a[3] for a in ext.actions], engine, EXTERNAL_TOLERANCE_S)
 
 
-def task_goal(t: Task) -> Goal:
-    """A task of the reduced instance as the operator's goal it came from."""
-    if t.kind == "take_image":
-        return Goal(action="take_image", region=t.region)
-    return Goal(action="pulverize", region=t.region, agent=t.agent)
+def task_goal(t: Task, inst: Instance) -> Goal:
+    """A task of the reduced instance (or a sortie of one) as the operator's goal it came from."""
+    g = t.goal
+    for goal in inst.problem.mission.goals:
+        if goal_task(goal, inst.problem.profile) == g:
+            return goal
+    if g.kind == "take_image":
+        return Goal(action="take_image", region=g.region)
+    return Goal(action="pulverize", region=g.region, agent=g.agent)
 
 
 def solve(
@@ -127,7 +132,7 @@ def solve(
             kind="infeasible",
             reason=why,
             planner="feasibility",
-            goals=[task_goal(t) for t in infeasible_tasks(inst)],
+            goals=[task_goal(t, inst) for t in infeasible_tasks(inst)],
         )
     if engine in ("tamer", "kairos"):
         return _external(problem, inst, engines, engine, time_cap_s, fallback=False)

@@ -15,7 +15,8 @@ from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.goals import Goal, MissionSpec
-from harpia.schemas.planning import Distance, DroneState, PlanningProblem, RegionCost
+from harpia.schemas.planning import Chunk, Distance, DroneState, PatternCost, PlanningProblem, RegionCost
+from harpia.schemas.sensors import spray_geometry, survey_geometry
 
 HERE = "here"
 TaskKind = Literal["take_image", "pulverize_region"]
@@ -23,11 +24,19 @@ TaskKind = Literal["take_image", "pulverize_region"]
 
 @dataclass(frozen=True)
 class Task:
-    """One goal to plan: image a region, or spray it with an agent."""
+    """One goal to plan: image a region, or spray it with an agent; or one sortie's share of
+    such a goal (sorties.py), at the location `region` names (the chunk)."""
 
     kind: TaskKind
     region: str
     agent: str = ""
+    goal_region: str = ""  # a chunk's goal region ("": region itself)
+    seq: int = 0  # a chunk's place among its goal's chunks (1, 2, ...); 0: not a chunk
+
+    @property
+    def goal(self) -> Task:
+        """The goal this task belongs to (itself unless a chunk)."""
+        return Task(self.kind, self.goal_region, self.agent) if self.goal_region else self
 
 
 @dataclass(frozen=True)
@@ -44,21 +53,24 @@ class Instance:
     dist: dict[tuple[str, str], float]
     survey_m: dict[str, float]
     spray_m: dict[str, float]
+    spray_l: dict[str, float]  # litres a spray task at this location needs
     speed: float
     discharge: float  # %/s, effective
     recharge: float  # %/s
     climb_s: float  # transit altitude / climb speed: the take-off and the landing each
     refill_s: float
     clean_s: float
-    tank_capacity: int
+    tank_capacity: float  # litres
     region_margin: float
     base_margin: float
     reserve: float
     battery0: float
     landed0: bool
     agent0: str
-    loads0: int
+    tank0: float  # litres
     clean0: bool
+    chunks: tuple[Chunk, ...] = ()  # the sortie locations among the tasks (sorties.py)
+    unsplittable: tuple[tuple[Task, str], ...] = ()  # goals no split into sorties can do, and why
 
     def d(self, a: str, b: str) -> float | None:
         """Route length a -> b, None when the paths service gave none (unreachable)."""
@@ -113,7 +125,8 @@ def instance(p: PlanningProblem) -> Instance:
         names.update((row.a, row.b))
     bases = tuple(sorted(p.bases)) if p.bases else tuple(sorted(n for n in names if n not in cov and n != HERE))
     start = p.state.at or HERE
-    if start == HERE and not any(HERE in k for k in dist):
+    on_pattern = any(pr.drone_here for pr in p.progress)
+    if start == HERE and not on_pattern and not any(HERE in k for k in dist):
         raise InputError(f"problem {p.problem_id}: state.at is empty but distances hold no row for {HERE!r}")
     if start != HERE and start not in bases and start not in names:
         raise InputError(f"problem {p.problem_id}: state.at: {start!r} is in no distance row")
@@ -132,7 +145,7 @@ def instance(p: PlanningProblem) -> Instance:
     prof = p.profile
     # At a region or "here" the drone is in the air whatever `airborne` says.
     landed = start in bases and not st.airborne
-    return Instance(
+    inst = Instance(
         problem=p,
         start=start,
         end=p.mission.end,
@@ -144,15 +157,17 @@ def instance(p: PlanningProblem) -> Instance:
         # The drone climbs from the transit altitude to the survey (or spray) altitude and comes
         # back: that time, as distance at cruise speed, belongs to the task (measured: without
         # it a survey took 21 % longer than planned and fault detection saw a 1.23x drain).
-        survey_m={r: c.survey_m + _alt_change_m(prof, prof.camera.survey_alt_m) for r, c in cov.items()},
+        survey_m={r: c.survey_m + _alt_change_m(prof, survey_geometry(prof).alt_m) for r, c in cov.items()},
         spray_m={r: c.spray_m + _alt_change_m(prof, prof.tank.spray_alt_m) for r, c in cov.items()},
+        # Without the goal's own pattern: the whole tour sprayed, an upper bound on the litres.
+        spray_l={r: c.spray_m * spray_geometry(prof).litres_per_m for r, c in cov.items()},
         speed=prof.cruise_speed_mps,
         discharge=p.discharge_pct_s,
         recharge=prof.battery.recharge_pct_s,
         climb_s=prof.transit_alt_m / prof.climb_speed_mps,
         refill_s=prof.tank.refill_s,
         clean_s=prof.camera.clean_s,
-        tank_capacity=prof.tank.loads,
+        tank_capacity=prof.tank.capacity_l,
         # Fault detection sends the drone home at abort_pct (20 %) between actions: a plan that
         # leaves it lower anywhere in the air would be cut short, so the margin after every
         # airborne action is at least the abort level plus a band for the rate's uncertainty.
@@ -163,10 +178,17 @@ def instance(p: PlanningProblem) -> Instance:
         reserve=prof.reserve_pct,
         battery0=st.battery_pct,
         landed0=landed,
-        agent0=st.tank_agent if st.tank_loads > 0 else "",
-        loads0=st.tank_loads if st.tank_agent else 0,
+        agent0=st.tank_agent if st.tank_l > 0 else "",
+        tank0=st.tank_l if st.tank_agent else 0.0,
         clean0=st.camera_clean,
     )
+    return split_sorties(inst)
+
+
+def split_sorties(inst: Instance) -> Instance:
+    from harpia.services.planning.sorties import expand  # sorties reads Instance: a cycle otherwise
+
+    return expand(inst)
 
 
 def problem_from_mission(
@@ -177,6 +199,7 @@ def problem_from_mission(
     distances: list[Distance],
     coverage: list[RegionCost],
     uav: str = "uav1",
+    patterns: list[PatternCost] | None = None,
 ) -> PlanningProblem:
     """The initial problem: landed at mission.start, battery 100 %, tank empty, camera clean."""
     if not 0.0 < health <= 1.0:
@@ -193,5 +216,6 @@ def problem_from_mission(
         state=DroneState(at=mission.start, lon=lon, lat=lat, battery_pct=100.0),
         distances=distances,
         coverage=coverage,
+        patterns=list(patterns or []),
         bases=sorted(fmap.bases),
     )

@@ -24,6 +24,7 @@ from harpia.schemas.vehicle import (
     VehicleCommand,
 )
 from harpia.services.vehicle.dynamics import Reference
+from harpia.services.vehicle.payload import Payload, reference_flags
 from harpia.services.vehicle.simulator import (
     BASE_RADIUS_M,
     FAILSAFE_PCT,
@@ -122,29 +123,28 @@ def _plan_route(sim: Sim, cmd: FlyRoute | ReturnToBase) -> tuple[str, Activity |
         return "", Fly(ref, "rtl", lands=True, timeout_ticks=_timeout_ticks(ref), on_done=arrived)
     ref = sim.route_reference(xy, cmd.speed_mps, cmd.alt_m, land=False)
     task = cmd.task
+    if task == "transit":
+        return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref))
+    flags = reference_flags(sim.climbs_to(cmd.alt_m), xy, (b.px, b.py), cmd.working)
+    payload = Payload(task, flags, trigger_m=cmd.trigger_m, spray_l_per_m=cmd.spray_l_per_m)
     if task == "survey":
 
         def surveyed(s: Sim) -> Result:
             return (True, "") if clean_at_start else (False, "camera dirty: survey images unusable")
 
         clean_at_start = sim.camera_clean
-        return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref), on_done=surveyed)
-    if task == "spray":
-        loaded = sim.tank_loads > 0
-        agent = sim.tank_agent
-        if loaded:
-            sim.tank_loads -= 1  # the load is spent from the start, even if the flight is cut short
-            if sim.tank_loads == 0:
-                sim.tank_agent = ""
+        return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref), on_done=surveyed, payload=payload)
+    agent, litres = sim.tank_agent, sim.tank_l
 
-        def sprayed(s: Sim) -> Result:
-            if not loaded:
-                return (False, "tank empty: nothing sprayed")
-            s.camera_clean = False  # spray drift on the lens
-            return (True, f"sprayed agent {agent}")
+    def sprayed(s: Sim) -> Result:
+        if litres <= 0.0 or not agent:
+            return (False, "tank empty: nothing sprayed")
+        s.camera_clean = False  # spray drift on the lens
+        if s.tank_l <= 0.0:
+            return (False, f"tank ran dry: {litres:.2f} l of agent {agent} sprayed, the route is not done")
+        return (True, f"sprayed {litres - s.tank_l:.2f} l of agent {agent}")
 
-        return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref), on_done=sprayed)
-    return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref))
+    return "", Fly(ref, "mission", timeout_ticks=_timeout_ticks(ref), on_done=sprayed, payload=payload)
 
 
 def _dist_to(sim: Sim, base: str) -> float:
@@ -177,7 +177,7 @@ def _plan_ground(sim: Sim, cmd: VehicleCommand) -> tuple[str, Activity | None]:
         agent = cmd.agent
 
         def filled(s: Sim) -> Result:
-            s.tank_loads, s.tank_agent = s.profile.tank.loads, agent
+            s.tank_l, s.tank_agent = s.profile.tank.capacity_l, agent
             return (True, "")
 
         return "", Ground(_ticks(p.tank.refill_s), on_done=filled)
@@ -200,9 +200,9 @@ def rejection(sim: Sim, cmd: VehicleCommand) -> str:
     """Why `cmd` would be rejected now ('' if accepted), changing nothing: the checks of `plan`,
     whose only changes to the vehicle (armed, airborne, tank) are undone. The bridge uses it on its
     mirror of the real vehicle, so that both front ends reject exactly the same commands."""
-    saved = (sim.armed, sim.airborne, sim.tank_loads, sim.tank_agent, sim.camera_clean)
+    saved = (sim.armed, sim.airborne, sim.tank_l, sim.tank_agent, sim.camera_clean)
     try:
         reason, _ = plan(sim, cmd)
     finally:
-        sim.armed, sim.airborne, sim.tank_loads, sim.tank_agent, sim.camera_clean = saved
+        sim.armed, sim.airborne, sim.tank_l, sim.tank_agent, sim.camera_clean = saved
     return reason

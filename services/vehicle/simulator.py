@@ -40,6 +40,7 @@ from harpia.services.vehicle.dynamics import Body, Point3, Reference, integrate,
 from harpia.services.vehicle.failsafe import DEFAULT_LINK_TIMEOUT_S, BaseRoute, nearest_base_route
 from harpia.services.vehicle.faults import describe
 from harpia.services.vehicle.geofence import Geofence
+from harpia.services.vehicle.payload import Payload
 from harpia.services.vehicle.wgs84 import LocalToWgs84
 from harpia.services.vehicle.wind import Wind, WindConfig
 
@@ -88,8 +89,10 @@ class Fly(Activity):
         hold_ticks: int = 0,
         timeout_ticks: int = 10**9,
         on_done: Callable[[Sim], Result] | None = None,
+        payload: Payload | None = None,
     ) -> None:
         self.ref = ref
+        self.payload = payload
         self.mode = mode
         self.lands = lands
         self.hold_ticks = hold_ticks  # a hover: done after this many ticks, whatever the reference
@@ -103,12 +106,20 @@ class Fly(Activity):
         pos, vel, _ = self.ref.point()
         self.ref.advance(DT, math.dist(pos, (b.px, b.py, b.pz)))
         ux, uy, uz = track(b, (pos, vel), self.ref.accel_vector())
+        odo = sim.odometer_m
         sim.fly_tick(ux, uy, uz, gust)
+        if self.payload is not None:
+            if sim.activity is self:
+                self.payload.tick(sim, self.ref.i, sim.odometer_m - odo)
+            else:  # a failsafe took over: the payload stops with the route
+                self.payload.stop(sim)
         sim.reached.extend(self.ref.reached())
         self.ticks += 1
         if self.hold_ticks:
             return self._finish(sim) if self.ticks >= self.hold_ticks else None
         if self.ticks >= self.timeout_ticks:
+            if self.payload is not None:
+                self.payload.stop(sim)
             return (False, f"timeout after {self.ticks * DT:.0f} s ({self.mode})")
         if self.lands:
             # The descent aims below the ground, so contact (clamped at 0) ends it at a firm pace.
@@ -127,6 +138,8 @@ class Fly(Activity):
         return None
 
     def _finish(self, sim: Sim) -> Result:
+        if self.payload is not None:
+            self.payload.stop(sim)
         return self.on_done(sim) if self.on_done is not None else (True, "")
 
 
@@ -170,8 +183,10 @@ class Sim:
     rng_gps: random.Random
     ticks: int = 0
     battery_pct: float = 100.0
-    tank_loads: int = 0
+    tank_l: float = 0.0
     tank_agent: str = ""
+    sprayer_on: bool = False
+    photos: int = 0  # photos taken so far (the next Photo's index)
     camera_clean: bool = True
     armed: bool = False
     airborne: bool = False
@@ -284,8 +299,9 @@ class Sim:
             vz_mps=round(b.vz, 3),
             battery_pct=min(100.0, max(0.0, self.battery_pct)),
             voltage_v=round(battery.voltage(self.battery_pct, self.profile.battery.cells), 4),
-            tank_loads=self.tank_loads,
+            tank_l=round(self.tank_l, 6),
             tank_agent=self.tank_agent,
+            sprayer_on=self.sprayer_on,
             camera_clean=self.camera_clean,
             mode=self.mode(),
             armed=self.armed,
@@ -475,6 +491,10 @@ class Sim:
             pts.append((lx, ly, -LAND_BELOW_M))
             speeds.append(p.climb_speed_mps)
         return Reference(pts, speeds, p.max_accel_mps2 * 0.5)
+
+    def climbs_to(self, alt: float) -> bool:
+        """Whether route_reference(.., alt, ..) starts with a climb or descent segment."""
+        return abs(self.body.pz - alt) > 0.01
 
 
 def _copy_rng(rng: random.Random) -> random.Random:

@@ -9,8 +9,8 @@ import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap, parse_json, read_text_file
+from harpia.schemas.goals import Goal, GoalEvent, MissionSpec, Overlap
 from harpia.schemas.sensors import survey_geometry
-from harpia.schemas.goals import Goal, Overlap, GoalEvent, MissionSpec
 
 MAX_MISSION_BYTES = 2_000_000
 # Keys a mission file may carry beside the fields of MissionSpec (editors add `$schema`).

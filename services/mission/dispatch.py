@@ -14,6 +14,7 @@ from harpia.schemas.goals import Goal, GoalAdd
 from harpia.schemas.mission import ActionDispatch, ActionFeedback
 from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.planning import PlanAction
+from harpia.schemas.sensors import spray_geometry
 from harpia.schemas.topics import FAULT_QUERY, MISSION_DISPATCH, PATHS_REQUEST, VEHICLE_COMMAND
 from harpia.schemas.vehicle import (
     Arm,
@@ -27,9 +28,8 @@ from harpia.schemas.vehicle import (
     ReturnToBase,
     Takeoff,
 )
-from harpia.services.mission.expand import destination, expand
-from harpia.schemas.sensors import spray_geometry
 from harpia.services.mission import progress
+from harpia.services.mission.expand import destination, expand
 from harpia.services.mission.legs import route_length, split_flagged, split_route
 from harpia.services.mission.replan import after_return, finish, request_replan, start_return
 from harpia.services.mission.state import (
@@ -265,7 +265,9 @@ def on_path(s: MissionState, r: RouteReply | CoverageReply, out: Out) -> None:
         ]
     else:
         s.chunks = [
-            FlyRoute(cmd_id=next_id(s), waypoints=w, speed_mps=p.cruise_speed_mps, alt_m=p.transit_alt_m, task="transit")
+            FlyRoute(
+                cmd_id=next_id(s), waypoints=w, speed_mps=p.cruise_speed_mps, alt_m=p.transit_alt_m, task="transit"
+            )
             for w in split_route(s.fmap, r.waypoints)
         ]
     s.chunk_total_m = route_length(s.fmap, r.waypoints)

@@ -154,6 +154,20 @@ class _Cutter:
             and after - back >= max(inst.reserve, inst.base_margin) + SLACK_PCT
         )
 
+    def need_pct(self, a: float) -> float:
+        """Battery % a sortie from the nearest base to the pattern point at a and back needs."""
+        inst = self.b.inst
+        d = self.home(a)
+        if d is None:
+            return math.inf
+        there = self.rate * (self.climb + d / self.v)
+        back = self.rate * (d / self.v + self.climb)
+        return (
+            there
+            + self.rate * self.alt_m / self.v
+            + max(inst.region_margin, back + max(inst.reserve, inst.base_margin))
+        )
+
     def end(self, a: float) -> float | None:
         """The furthest point a sortie entering at a can cover to; None when not even 1 m."""
         length = self.line.pc.length_m
@@ -194,8 +208,10 @@ def _one_sortie(inst: Instance, region: str, metres: float, litres: float) -> bo
             continue
         arrive = 100.0 - rate * (inst.climb_s + d / v)
         after = arrive - rate * metres / v
-        if arrive >= inst.region_margin and after >= inst.region_margin and after - back >= max(
-            inst.reserve, inst.base_margin
+        if (
+            arrive >= inst.region_margin
+            and after >= inst.region_margin
+            and after - back >= max(inst.reserve, inst.base_margin)
         ):
             return True
     return False
@@ -231,7 +247,11 @@ def _split(b: _Build, t: Task, g: Goal, pc: PatternCost, pr: Progress | None) ->
     while pc.length_m - a > 1e-6:
         e = cut.end(a)
         if e is None:
-            b.unsplittable.append((t, f"{t.region}: the pattern at {a:.0f} m is beyond range from every base"))
+            what = "take_image" if t.kind == "take_image" else f"pulverize_region ({t.agent})"
+            need = cut.need_pct(a)
+            b.unsplittable.append(
+                (t, f"{t.region}: {what}: even a sortie to its pattern's point at {a:.0f} m needs {need:.0f} % battery")
+            )
             return
         if len(cuts) >= MAX_CHUNKS:
             b.unsplittable.append((t, f"{t.region}: needs more than {MAX_CHUNKS} sorties"))

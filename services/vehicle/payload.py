@@ -72,7 +72,9 @@ class Payload:
             heading = math.degrees(math.atan2(b.vx, b.vy)) % 360.0
             sim.emit(
                 VEHICLE_TELEMETRY,
-                Photo(index=sim.photos, lon=lon, lat=lat, alt_m=round(max(0.0, b.pz), 3), heading_deg=round(heading, 3)),
+                Photo(
+                    index=sim.photos, lon=lon, lat=lat, alt_m=round(max(0.0, b.pz), 3), heading_deg=round(heading, 3)
+                ),
             )
             sim.photos += 1
 

@@ -159,7 +159,9 @@ def test_default_profile_is_the_originals_constants() -> None:
     assert p is DEFAULT_PROFILE and load_profile("") is DEFAULT_PROFILE
     assert p.cruise_speed_mps == 3.5
     assert p.battery.discharge_pct_s == 0.042 and p.battery.recharge_pct_s == 2.142
-    assert p.battery.capacity_pct == 100.0 and p.tank.loads == 3
+    assert p.battery.capacity_pct == 100.0
+    # The original's Mavic Pro camera (hardware.json): 6.17 x 4.55 mm sensor, 4000 x 3000 px.
+    assert (p.camera.sensor_w_mm, p.camera.image_w_px, p.camera.image_h_px) == (6.17, 4000, 3000)
     assert (p.region_margin_pct, p.base_margin_pct, p.abort_pct) == (15.0, 5.0, 20.0)
 
 
@@ -199,11 +201,13 @@ def _refuse_profile(tmp_path: Path, name: str, text: str | bytes) -> str:
         ("a.json", '{"cruise_speed_mps": 101}', ["$.cruise_speed_mps", "<= 100.0"]),
         ("a.json", '{"battery": {"capacity_pct": 100.5}}', ["$.battery.capacity_pct"]),
         ("a.json", '{"battery": {"cells": 0}}', ["$.battery.cells", ">= 1"]),
-        ("a.json", '{"camera": {"overlap": 1.0}}', ["$.camera.overlap", "< 1.0"]),
-        ("a.json", '{"camera": {"fov_x_deg": 180}}', ["$.camera.fov_x_deg"]),
+        ("a.json", '{"camera": {"side_overlap": 1.0}}', ["$.camera.side_overlap", "< 1.0"]),
+        ("a.json", '{"camera": {"focal_mm": 0}}', ["$.camera.focal_mm", "> 0.0"]),
+        ("a.json", '{"camera": {"min_alt_m": 200}}', ["camera.min_alt_m", "above camera.max_alt_m"]),
         ("a.json", '{"abort_pct": 100}', ["$.abort_pct", "< 100.0"]),
         ("a.json", '{"reserve_pct": -1}', ["$.reserve_pct", ">= 0.0"]),
-        ("a.json", '{"tank": {"loads": 0}}', ["$.tank.loads"]),
+        ("a.json", '{"tank": {"capacity_l": 0}}', ["$.tank.capacity_l"]),
+        ("a.json", '{"tank": {"loads": 3}}', ["loads"]),
         ("a.json", '{"tank": {"agents": ["A", ""]}}', ["tank.agents[1]", "empty agent"]),
         ("a.json", '{"tank": {"agents": ["A", 1]}}', ["$.tank.agents[1]", "Expected `str`"]),
         ("a.json", '{"name": ""}', ["$.name"]),

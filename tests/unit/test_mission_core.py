@@ -131,10 +131,22 @@ def test_full_action_cycle_take_image_then_home() -> None:
     assert cr.region == "region_1" and cr.task == "survey"
     out = d.feed(
         "paths/reply",
-        CoverageReply(req_id=cr.req_id, ok=True, region="region_1", task="survey", waypoints=wp, length_m=500.0),
+        CoverageReply(
+            req_id=cr.req_id,
+            ok=True,
+            region="region_1",
+            task="survey",
+            waypoints=wp,
+            working=[True],
+            length_m=500.0,
+            alt_m=110.0,
+            speed_mps=3.0,
+            trigger_m=25.0,
+        ),
     )
     fly = _only(out, FlyRoute)
-    assert fly.task == "survey" and fly.alt_m == DEFAULT_PROFILE.camera.survey_alt_m
+    # The pattern's own altitude, speed, camera trigger distance and working segments.
+    assert (fly.task, fly.alt_m, fly.speed_mps, fly.trigger_m, fly.working) == ("survey", 110.0, 3.0, 25.0, [True])
     out = d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=fly.cmd_id, ok=True))
     assert d.s.achieved == [Goal(action="take_image", region="region_1")]
     q3 = _only(out, FaultQuery)
@@ -336,7 +348,9 @@ def test_goals_beyond_the_battery_are_dropped_and_the_rest_flown() -> None:
     home = msgspec.structs.replace(home, actions=[])
     d.feed("vehicle/telemetry", _tel(10.0, 99.0, mode="landed", at_base="base_1"))
     summary = _only(d.feed("planning/plan", home), MissionSummary)
-    assert summary.status == "aborted" and "region_5" in summary.reason and summary.goals_total == 2
+    # Landed safely at the end without a goal: partial, not aborted, with the goal and its reason.
+    assert summary.status == "partial" and "region_5" in summary.reason and summary.goals_total == 2
+    assert [(d.goal, d.reason) for d in summary.dropped_goals] == [(goals[1], "region_5: take_image needs 130 %")]
 
 
 def test_a_step_returns_a_new_state_and_leaves_the_old_one_as_it_was() -> None:

@@ -12,6 +12,7 @@ from harpia.schemas.errors import InputError
 from harpia.schemas.geo import resolve_map
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import NoRoute, Route
+from harpia.schemas.sensors import survey_geometry
 from harpia.services.paths.coverage import coverage, line_spacing, long_side_angle
 from harpia.services.paths.table import distance_table, distance_table_with
 from shapely.geometry import LineString
@@ -21,11 +22,13 @@ from test_paths_visgraph import independent_ok
 
 def test_spacing_follows_camera_and_swath() -> None:
     cam = DEFAULT_PROFILE.camera
-    want = 2 * cam.survey_alt_m * math.tan(math.radians(cam.fov_x_deg / 2)) * (1 - cam.overlap)
-    assert line_spacing(DEFAULT_PROFILE, "survey") == pytest.approx(want)
+    g = survey_geometry(DEFAULT_PROFILE)
+    # The footprint across track at the survey altitude, less the side overlap.
+    assert g.spacing_m == pytest.approx(cam.sensor_w_mm * g.alt_m / cam.focal_mm * (1 - cam.side_overlap))
+    assert line_spacing(DEFAULT_PROFILE, "survey") == pytest.approx(g.spacing_m)
     assert line_spacing(DEFAULT_PROFILE, "spray") == DEFAULT_PROFILE.tank.swath_m
-    low = msgspec.structs.replace(DEFAULT_PROFILE, camera=msgspec.structs.replace(cam, survey_alt_m=60.0))
-    assert line_spacing(low, "survey") == pytest.approx(want / 2)
+    fine = msgspec.structs.replace(DEFAULT_PROFILE, camera=msgspec.structs.replace(cam, gsd_cm=cam.gsd_cm / 2))
+    assert line_spacing(fine, "survey") == pytest.approx(g.spacing_m / 2)
     with pytest.raises(InputError, match="task"):
         line_spacing(DEFAULT_PROFILE, "paint")  # type: ignore[arg-type]
 

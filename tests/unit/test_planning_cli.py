@@ -47,7 +47,8 @@ def test_infeasible_mission_exits_3_with_the_reason(tmp_path: Path, capsys: pyte
     rc = main(["--map", "campus", "--mission", mission_file(tmp_path, MISSION), "--health", "0.15"])
     err = capsys.readouterr().err
     assert rc == 3
-    assert re.search(r"infeasible: region_\d: (take_image|pulverize_region \(B\)) needs \d+ % battery", err)
+    # The goal cannot be split into sorties either: even the pattern's first point is too far.
+    assert re.search(r"infeasible: region_\d: (take_image|pulverize_region \(B\)).* needs \d+ % battery", err), err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
@@ -113,7 +114,7 @@ def test_problem_from_mission_starts_landed_full_and_empty() -> None:
     dists, cov = distance_table(fmap, prof)
     p = problem_from_mission(fmap, prof, spec, 0.5, dists, cov)
     assert p.state.at == "base_1" and p.state.battery_pct == 100.0 and not p.state.airborne
-    assert p.state.tank_agent == "" and p.state.tank_loads == 0 and p.state.camera_clean
+    assert p.state.tank_agent == "" and p.state.tank_l == 0.0 and p.state.camera_clean
     assert p.discharge_pct_s == pytest.approx(prof.battery.discharge_pct_s / 0.5)
     assert p.bases == sorted(fmap.bases) and p.problem_id == "campus-two-0"
     inst = instance(p)

@@ -70,7 +70,7 @@ def test_refills_follow_agents_and_loads() -> None:
     assert sorted(fills) == ["A", "B"]
     four = [spray("region_1", "A"), spray("region_2", "A"), spray("region_3", "A"), spray("region_1", "B")]
     assert names(plan_of(line_problem(XS, four))).count("recharge_input") == 2
-    loaded = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_loads=3)
+    loaded = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_l=40.0)
     assert names(plan_of(line_problem(XS, same, state=loaded))).count("recharge_input") == 0
 
 
@@ -184,7 +184,7 @@ def test_start_at_an_uncovered_location_plans_from_it() -> None:
 
 
 def test_at_the_goal_region_with_a_wrong_tank_it_goes_to_refill_and_comes_back() -> None:
-    st = DroneState(at="region_1", lon=0.0, lat=0.0, battery_pct=80.0, airborne=True, tank_agent="B", tank_loads=3)
+    st = DroneState(at="region_1", lon=0.0, lat=0.0, battery_pct=80.0, airborne=True, tank_agent="B", tank_l=40.0)
     r = plan_of(line_problem(XS, [spray("region_1", "A")], state=st))
     assert names(r)[:3] == ["go_to_base", "recharge_input", "go_to"]
     assert r.actions[1].args[1] == "A" and r.actions[2].args[1] == "region_1"

@@ -61,12 +61,12 @@ def test_a_leg_the_battery_cannot_make_is_not_applicable() -> None:
 
 
 def test_spraying_empties_the_tank() -> None:
-    prof = DroneProfile(tank=TankProfile(loads=1))
+    prof = DroneProfile(tank=TankProfile(capacity_l=7.0))  # one 300 m spray (6 l) per tank
     goals = [
         Goal(action="pulverize", region="region_1", agent="A"),
         Goal(action="pulverize", region="region_2", agent="A"),
     ]
-    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_loads=1)
+    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_l=7.0)
     p = line_problem(XS, goals, state=st, profile=prof)
     no_refill = [
         ("go_to", ["base_1", "region_1"]),
@@ -85,7 +85,7 @@ def test_spraying_empties_the_tank() -> None:
 
 
 def test_the_wrong_agent_cannot_spray() -> None:
-    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="B", tank_loads=3)
+    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="B", tank_l=40.0)
     p = line_problem(XS, [Goal(action="pulverize", region="region_1", agent="A")], state=st)
     seq = [
         ("go_to", ["base_1", "region_1"]),
@@ -104,7 +104,7 @@ def test_dirty_camera_blocks_take_image_until_cleaned() -> None:
     assert not ok and "take_image" in reason
     assert valid(p, [("clean_camera", ["base_1"]), *seq]) == (True, "")
     # Spraying dirties it: spray-then-image needs a clean in between.
-    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_loads=3)
+    st = DroneState(at="base_1", lon=0.0, lat=0.0, battery_pct=100.0, tank_agent="A", tank_l=40.0)
     p2 = line_problem(XS, [Goal(action="pulverize", region="region_1", agent="A"), IMG], state=st)
     bad = [
         ("go_to", ["base_1", "region_1"]),

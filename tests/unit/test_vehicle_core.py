@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from harpia.schemas.drone import DEFAULT_PROFILE, DroneProfile
 from harpia.schemas.geo import FarmMap, resolve_map
-from harpia.schemas.telemetry import GeofenceViolation, Telemetry, VehicleEvent
+from harpia.schemas.telemetry import GeofenceViolation, Photo, Telemetry, VehicleEvent
 from harpia.schemas.vehicle import (
     Arm,
     CapacityLoss,
@@ -200,11 +200,16 @@ def test_not_at_a_base_rejects_ground_service() -> None:
 def test_payload_spray_dirties_camera_and_survey_needs_clean() -> None:
     d = Drone()
     d.ok(RefillTank, agent="A")
-    assert d.tel().tank_loads == DEFAULT_PROFILE.tank.loads and d.tel().tank_agent == "A"
+    cap = DEFAULT_PROFILE.tank.capacity_l
+    assert d.tel().tank_l == cap and d.tel().tank_agent == "A"
     d.airborne()
-    d.ok(FlyRoute, waypoints=[d.geo(0, 100), d.geo(50, 100)], speed_mps=4.0, task="spray")
+    out = d.ok(FlyRoute, waypoints=[d.geo(0, 100), d.geo(50, 100)], speed_mps=4.0, task="spray", spray_l_per_m=0.02)
     t = d.tel()
-    assert t.tank_loads == DEFAULT_PROFILE.tank.loads - 1 and not t.camera_clean
+    # The way to the first waypoint does not spray; the 50 m segment does (0.02 l/m), give or
+    # take the drone's tracking of the corner.
+    assert t.tank_l == pytest.approx(cap - 1.0, abs=0.1) and not t.camera_clean and not t.sprayer_on
+    on = [m for m in tels(out) if m.sprayer_on]
+    assert on and all(m.tank_agent == "A" for m in on)
     done = d.send(FlyRoute, waypoints=[d.geo(0, 200)], speed_mps=4.0, task="survey")[-1][1]
     assert not done.ok and "camera dirty" in done.reason
     d.ok(ReturnToBase, base="base_1", waypoints=[d.geo(0, 0)], speed_mps=5.0)
@@ -214,6 +219,31 @@ def test_payload_spray_dirties_camera_and_survey_needs_clean() -> None:
     assert d.tel().camera_clean and d.tel().t - t0 == pytest.approx(DEFAULT_PROFILE.camera.clean_s)
     d.ok(Takeoff, alt_m=20)
     d.ok(FlyRoute, waypoints=[d.geo(0, 100)], speed_mps=4.0, task="survey")
+
+
+def test_camera_fires_by_distance_on_working_segments_only() -> None:
+    d = Drone()
+    d.airborne()
+    wps = [d.geo(0, 0), d.geo(0, 100), d.geo(40, 100), d.geo(40, 0)]
+    out = d.ok(FlyRoute, waypoints=wps, speed_mps=4.0, task="survey", trigger_m=10.0, working=[True, False, True])
+    photos = [m for _, m in out if isinstance(m, Photo)]
+    # Two 100 m working lines at 10 m: a photo at the start of each and every 10 m after.
+    assert 20 <= len(photos) <= 22, len(photos)
+    assert [p.index for p in photos] == list(range(len(photos)))
+    xs = [d.fmap.to_local(p.lon, p.lat)[0] - d.fmap.bases["base_1"][0] for p in photos]
+    assert all(abs(x) < 3.0 or abs(x - 40.0) < 3.0 for x in xs), xs  # none on the connection
+    north = [p for p, x in zip(photos, xs, strict=True) if abs(x) < 3.0]
+    assert all(abs(p.heading_deg) < 5.0 or abs(p.heading_deg - 360.0) < 5.0 for p in north[1:])
+
+
+def test_the_sprayer_stops_when_the_tank_runs_dry() -> None:
+    d = Drone()
+    d.ok(RefillTank, agent="B")
+    d.airborne()
+    per_m = DEFAULT_PROFILE.tank.capacity_l / 60.0  # the tank lasts 60 m
+    done = d.send(FlyRoute, waypoints=[d.geo(0, 0), d.geo(0, 150)], speed_mps=4.0, task="spray", spray_l_per_m=per_m)
+    assert not done[-1][1].ok and "ran dry" in done[-1][1].reason
+    assert d.tel().tank_l == 0.0 and d.tel().tank_agent == "" and not d.tel().sprayer_on
 
 
 def test_spray_with_empty_tank_fails() -> None:

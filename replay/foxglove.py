@@ -5,7 +5,9 @@ once at the start, and the same features split by kind on `/foxglove/map/<kind>`
 panel colours by topic, not by feature, so no-fly zones need a topic of their own to stand out),
 `/foxglove/route` (foxglove.GeoJSON) from every planned route or coverage
 pattern on `paths/reply`, `/foxglove/track` (foxglove.GeoJSON, the flown LineString) every
-TRACK_PERIOD_S of sim time and at the end, `/foxglove/log` (foxglove.Log) from log lines, vehicle
+TRACK_PERIOD_S of sim time and at the end, `/foxglove/covered` (foxglove.GeoJSON, the area the
+photos and the sprayer covered, replay/coverage.py) at each `mission/status` message after new
+photos or spraying and at the end, `/foxglove/log` (foxglove.Log) from log lines, vehicle
 events, geofence violations and the mission summary. The schemas are the ones @foxglove/schemas
 ships (vendored in foxglove_schemas/; tests compare them with tests/fixtures/foxglove/).
 
@@ -22,14 +24,21 @@ from importlib import resources
 from typing import Any
 
 import msgspec
-from harpia.schemas.mission import LogMessage, MissionSummary
+import numpy as np
+import shapely
+from harpia.replay.coverage import CoverageFeed
+from harpia.schemas.errors import InputError
+from harpia.schemas.geo import FarmMap, map_from_geojson
+from harpia.schemas.mission import LogMessage, MissionStatus, MissionSummary
 from harpia.schemas.paths import CoverageReply, RouteReply
 from harpia.schemas.telemetry import GeofenceViolation, Telemetry, VehicleEvent
+from shapely.geometry import mapping
 
 LOCATION = "/foxglove/location"
 MAP = "/foxglove/map"
 ROUTE = "/foxglove/route"
 TRACK = "/foxglove/track"
+COVERED = "/foxglove/covered"
 LOG = "/foxglove/log"
 # One layer per kind of map feature, in drawing order (later layers are drawn on top).
 MAP_LAYERS: dict[str, str] = {
@@ -45,6 +54,7 @@ SCHEMA_OF: dict[str, str] = {
     **{layer: "foxglove.GeoJSON" for layer in MAP_LAYERS.values()},
     ROUTE: "foxglove.GeoJSON",
     TRACK: "foxglove.GeoJSON",
+    COVERED: "foxglove.GeoJSON",
     LOG: "foxglove.Log",
 }
 
@@ -68,6 +78,13 @@ _STYLE: dict[str, dict[str, Any]] = {
 _ROUTE_STYLE = {"color": "#ff00ff", "weight": 3, "opacity": 0.9}
 _OLD_ROUTE_STYLE = {"color": "#aa66aa", "weight": 1, "opacity": 0.5}
 _TRACK_STYLE = {"color": "#00bcd4", "weight": 3, "opacity": 1.0}
+_COVERED_STYLE = {
+    "take_image": {"color": "#1565c0", "weight": 1, "fillColor": "#42a5f5", "fillOpacity": 0.35},
+    "pulverize": {"color": "#6a1b9a", "weight": 1, "fillColor": "#ab47bc", "fillOpacity": 0.35},
+}
+# The covered area is drawn simplified by this much (m): a viewer needs no centimetres, and a
+# 250 ha survey's union of footprints would otherwise republish tens of thousands of vertices.
+COVERED_DRAW_TOL_M = 0.25
 
 _enc = msgspec.json.Encoder()
 
@@ -153,10 +170,18 @@ class FoxgloveDeriver:
         self._next_track_ns: int | None = None
         self._last_ns = 0
         self._routes: list[dict[str, Any]] = []
+        self._map: FarmMap | None = None
+        self.coverage: CoverageFeed | None = None
+        self._covered_dirty = False
 
     def start(self, map_geojson: Mapping[str, Any] | None, t_ns: int = 0) -> Out:
         if map_geojson is None:
             return []
+        try:
+            self._map = map_from_geojson(map_geojson, "map")
+            self.coverage = CoverageFeed(self._map)
+        except InputError:  # a map the recorder could not load: drawn as it is, no coverage
+            self._map = self.coverage = None
         layers = [(topic, t_ns, payload) for topic, payload in map_layer_payloads(map_geojson)]
         return [(MAP, t_ns, map_payload(map_geojson)), *layers]
 
@@ -179,12 +204,41 @@ class FoxgloveDeriver:
             out.append((LOG, t_ns, log_payload(t_ns, 2 if msg.status == "completed" else 3, "mission", text)))
         elif isinstance(msg, RouteReply | CoverageReply) and msg.ok and len(msg.waypoints) >= 2:
             out.append((ROUTE, t_ns, self._route_payload(msg)))
+        if self.coverage is not None:
+            self._covered_dirty |= self.coverage.on_message(msg)
+            # At action boundaries, from recorded messages only: the same recording always
+            # derives the same channel (never on a wall-clock period).
+            if self._covered_dirty and isinstance(msg, MissionStatus | MissionSummary):
+                out.append((COVERED, t_ns, self.covered_payload()))
         out.extend(self._maybe_track(t_ns))
         return out
 
     def finish(self) -> Out:
-        """The final track, stamped at the latest time seen."""
-        return [(TRACK, self._last_ns, self.track_payload())] if self.track else []
+        """The final track and covered area, stamped at the latest time seen."""
+        out: Out = [(TRACK, self._last_ns, self.track_payload())] if self.track else []
+        if self._covered_dirty:
+            out.append((COVERED, self._last_ns, self.covered_payload()))
+        return out
+
+    # covered area -----------------------------------------------------------------------------
+    def covered_payload(self) -> bytes:
+        """foxglove.GeoJSON of what each drone photographed and sprayed (per agent), WGS84."""
+        self._covered_dirty = False
+        feats: list[dict[str, Any]] = []
+        if self.coverage is None or self._map is None:
+            return _geojson({"type": "FeatureCollection", "features": feats})
+        frame = self._map.frame
+
+        def wgs84(xy: Any) -> Any:
+            lon, lat = frame.to_wgs84_arrays(xy[:, 0], xy[:, 1])
+            return np.round(np.stack([lon, lat], axis=1), 8)  # ~1 mm: shorter text, same picture
+
+        for uav, kind, agent, geom in self.coverage.geometries():
+            drawn = shapely.transform(geom.simplify(COVERED_DRAW_TOL_M), wgs84)
+            props = {"kind": "covered", "task": kind, "agent": agent, "uav": uav, "area_m2": round(geom.area, 1)}
+            props["style"] = _COVERED_STYLE[kind]
+            feats.append({"type": "Feature", "properties": props, "geometry": mapping(drawn)})
+        return _geojson({"type": "FeatureCollection", "features": feats})
 
     # routes -----------------------------------------------------------------------------------
     def _route_payload(self, msg: RouteReply | CoverageReply) -> bytes:

@@ -343,8 +343,9 @@ def _print_summary(o: dict[str, Any]) -> None:
     for g in o.get("goals", []):
         goal = g["goal"]
         what = f"{goal['action']} {goal['region']}" + (f" ({goal['agent']})" if goal.get("agent") else "")
+        done = "achieved" if g["achieved"] else "NOT achieved"
         print(
-            f"  goal        {what}: {'achieved' if g['achieved'] else 'NOT achieved'}, covered {g['covered_pct']:.1f} %, "
+            f"  goal        {what}: {done}, covered {g['covered_pct']:.1f} %, "
             f"{g['photos']} photos, {g['litres']:.1f} l, {g['sorties']} sorties"
         )
     for d in o.get("dropped_goals", []):

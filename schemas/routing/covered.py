@@ -118,7 +118,10 @@ def _merge(merged: BaseGeometry, new: list[BaseGeometry]) -> BaseGeometry:
 
 
 def _buffer(pieces: list[list[XY]], half: float) -> list[BaseGeometry]:
-    lines = shapely.simplify(shapely.linestrings(pieces), SIMPLIFY_M)
+    # Pieces of any number of points, in one call: flat coordinates and the piece of each.
+    coords = np.array([pt for piece in pieces for pt in piece], dtype=float)
+    which = np.repeat(np.arange(len(pieces)), [len(piece) for piece in pieces])
+    lines = shapely.simplify(shapely.linestrings(coords, indices=which), SIMPLIFY_M)
     out = shapely.buffer(lines, half, quad_segs=_QUAD_SEGS, cap_style="flat", join_style="round")
     return [g for g in out.tolist() if not g.is_empty]
 
@@ -165,7 +168,7 @@ class CoverageMeter:
 
     def spray(self, agent: str, p: XY, q: XY, litres: float = 0.0) -> None:
         """One track segment flown with the sprayer on (agent `agent` in the tank); `litres` it
-        let out, credited to the region under the segment's midpoint."""
+        let out, credited to the regions under the segment's midpoint."""
         sw = self._swaths.get(agent)
         if sw is None:
             sw = self._swaths[agent] = _Swath()
@@ -216,7 +219,8 @@ class CoverageMeter:
         return self._photo_count.get(region, 0)
 
     def litres_in(self, region: str, agent: str = "") -> float:
-        """Litres let out over the region (`""`: any agent; region `""`: outside every region)."""
+        """Litres let out over the region, nested regions included (`""`: any agent; region
+        `""`: outside every region)."""
         self._credit()
         return sum(v for (r, a), v in self._litres.items() if r == region and (not agent or a == agent))
 
@@ -239,12 +243,14 @@ class CoverageMeter:
             self._counted = len(self._shots)
         if self._drops:
             pts = shapely.points([(d[0], d[1]) for d in self._drops])
-            first: dict[int, int] = {}
+            # Regions may nest (a small field inside a large one): a drop counts for each
+            # region it fell on, like a photo, and for "" when it fell on none.
+            under: dict[int, list[int]] = {}
             for j, i in zip(*self._tree.query(pts, predicate="intersects").tolist(), strict=True):
-                first[j] = min(i, first.get(j, i))  # overlapping regions: the first in map order
+                under.setdefault(j, []).append(i)
             for j, (_, _, litres, agent) in enumerate(self._drops):
-                key = (self._regions[first[j]] if j in first else "", agent)
-                self._litres[key] = self._litres.get(key, 0.0) + litres
+                for r in [self._regions[i] for i in sorted(under[j])] if j in under else [""]:
+                    self._litres[(r, agent)] = self._litres.get((r, agent), 0.0) + litres
             self._drops = []
 
     def _photo_geometry(self) -> BaseGeometry:

@@ -9,7 +9,7 @@ where the last piece flown ended, so that the next plan resumes there instead of
 
 from __future__ import annotations
 
-from harpia.schemas.goals import Goal
+from harpia.schemas.goals import Goal, GoalAction
 from harpia.schemas.planning import Chunk, PatternSpec, PlanAction, Progress
 from harpia.schemas.sensors import pattern_spec
 from harpia.services.mission.state import MissionState
@@ -25,7 +25,7 @@ def chunk_of(s: MissionState, name: str) -> Chunk | None:
 
 def goal_for(s: MissionState, action: str, region: str, agent: str = "") -> Goal:
     """The mission's goal a task of the plan achieves (with its survey/spray parameters)."""
-    kind = "take_image" if action == "take_image" else "pulverize"
+    kind: GoalAction = "take_image" if action == "take_image" else "pulverize"
     for g in s.goals:
         if g.action == kind and g.region == region and (kind == "take_image" or g.agent == agent):
             return g

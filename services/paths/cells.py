@@ -10,6 +10,7 @@ and within a cell every sweep line is one piece. A convex area is one cell witho
 
 from __future__ import annotations
 
+import numpy as np
 import shapely
 from shapely import affinity
 from shapely.geometry import Polygon
@@ -20,7 +21,7 @@ _TOUCH_M = 1e-6  # pieces sharing less edge than this only touch at a point
 
 
 def is_convex(area: BaseGeometry) -> bool:
-    if area.geom_type != "Polygon" or len(area.interiors) > 0:  # type: ignore[attr-defined]
+    if not isinstance(area, Polygon) or len(area.interiors) > 0:
         return False
     return bool(area.area >= area.convex_hull.area * (1.0 - 1e-9))
 
@@ -33,16 +34,19 @@ def polygons(geom: BaseGeometry) -> list[Polygon]:
 
 def decompose(area: BaseGeometry, angle: float) -> list[Polygon]:
     """The cells of `area` for sweep lines at `angle`, bottom to top then left to right."""
-    if is_convex(area):
-        return [area]  # type: ignore[list-item]
+    if isinstance(area, Polygon) and is_convex(area):
+        return [area]
     rot = affinity.rotate(area, -angle, origin=(0.0, 0.0), use_radians=True)
+    # Snap heights to _Y_DIGITS so that vertices a rounding apart share one cut exactly: a cut
+    # 1e-8 below a vertex would leave the vertex's tip in the slab above, joining through a
+    # sliver the two pieces that it separates (and then a cell would not be monotone).
+    rot = shapely.make_valid(shapely.transform(rot, lambda c: np.column_stack([c[:, 0], np.round(c[:, 1], _Y_DIGITS)])))
     minx, miny, maxx, maxy = rot.bounds
     heights: set[float] = set()
     for poly in polygons(rot):
         for ring in (poly.exterior, *poly.interiors):
-            heights.update(round(float(y), _Y_DIGITS) for _, y in ring.coords)
-    ys = sorted(h for h in heights if miny < h < maxy)
-    levels = [miny, *ys, maxy]
+            heights.update(float(y) for _, y in ring.coords)
+    levels = [miny, *sorted(h for h in heights if miny < h < maxy), maxy]
     slabs = shapely.box(minx - 1.0, levels[:-1], maxx + 1.0, levels[1:])
     pieces: list[list[Polygon]] = [polygons(g) for g in shapely.intersection(slabs, rot)]
     # Adjacency across each cut: piece (i, a) below, (i + 1, b) above.

@@ -71,13 +71,17 @@ def _better(t: float, angle: float, best: tuple[float, float] | None) -> bool:
     return t <= bt * (1.0 + TIE) and angle < ba
 
 
+def evaluate(area: BaseGeometry, angle: float, spacing: float, speed: float, accel: float, start: XY) -> Choice:
+    """The area decomposed for, and every cell swept at, one direction (no per-cell refinement)."""
+    return _arrange([(cell, sweep(cell, angle, spacing)) for cell in decompose(area, angle)], start, speed, accel)
+
+
 def choose(area: BaseGeometry, spacing: float, speed: float, accel: float, start: XY) -> Choice:
     """The cells and sweeps over `area` with the least modelled time (empty if nothing fits)."""
     best: Choice | None = None
     key: tuple[float, float] | None = None
     for angle in candidate_angles(area):
-        cells = decompose(area, angle)
-        c = _arrange([(cell, sweep(cell, angle, spacing)) for cell in cells], start, speed, accel)
+        c = evaluate(area, angle, spacing, speed, accel, start)
         if c.parts and _better(c.time_s, angle, key):
             best, key = c, (c.time_s, angle)
     if best is None or len(best.parts) < 2:

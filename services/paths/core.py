@@ -123,7 +123,7 @@ def on_coverage(st: PathsState, req: CoverageRequest) -> CoverageReply:
         region=req.region,
         task=req.task,
         ok=True,
-        waypoints=_geo(st.fmap, pts),
+        waypoints=_geo(st.fmap, tuple(pts)),
         working=working,
         length_m=length,
         alt_m=cost.alt_m,

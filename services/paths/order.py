@@ -53,8 +53,8 @@ def order_parts(parts: Sequence[Variants], start: XY) -> list[tuple[int, int]]:
             if not mask & (1 << i):
                 continue
             for v in range(len(parts[i])):
-                key = (mask, i, v)
-                c = cost.get(key, inf)
+                here_key = (mask, i, v)
+                c = cost.get(here_key, inf)
                 if c == inf:
                     continue
                 here = parts[i][v][1]
@@ -66,14 +66,14 @@ def order_parts(parts: Sequence[Variants], start: XY) -> list[tuple[int, int]]:
                         nc = c + math.dist(here, entry)
                         if nc < cost.get(nk, inf):
                             cost[nk] = nc
-                            back[nk] = key
+                            back[nk] = here_key
     full = (1 << n) - 1
     end = min(
         ((cost[(full, i, v)] + math.dist(parts[i][v][1], start), i, v) for i in range(n) for v in range(len(parts[i]))),
     )
-    key: tuple[int, int, int] | None = (full, end[1], end[2])
+    step: tuple[int, int, int] | None = (full, end[1], end[2])
     out: list[tuple[int, int]] = []
-    while key is not None:
-        out.append((key[1], key[2]))
-        key = back[key]
+    while step is not None:
+        out.append((step[1], step[2]))
+        step = back[step]
     return out[::-1]

@@ -25,6 +25,7 @@ from shapely.geometry.base import BaseGeometry
 
 GRID_DEG = 5.0  # the uniform directions tried besides the edges
 _ANGLE_DIGITS = 12  # folded angles equal to this many digits are one candidate
+_FOLD_TO_ZERO = 1e-9  # within this of pi is a horizontal direction that rounding pushed below 0
 _MIN_PIECE_M = 1e-3  # pieces shorter than this are tangencies, not lines to fly
 _MIN_EDGE_M = 1e-6
 
@@ -33,8 +34,8 @@ Piece = tuple[float, float, float]  # (y, x0, x1) in the rotated frame, x0 < x1
 
 def fold(angle: float) -> float:
     """The direction in [0, pi), rounded; values a rounding below pi fold to 0."""
-    theta = round(angle % math.pi, _ANGLE_DIGITS)
-    return 0.0 if theta >= round(math.pi, _ANGLE_DIGITS) else theta
+    theta = angle % math.pi
+    return 0.0 if math.pi - theta < _FOLD_TO_ZERO else round(theta, _ANGLE_DIGITS)
 
 
 def edge_angles(geom: BaseGeometry) -> list[float]:
@@ -94,8 +95,16 @@ class Sweep:
         return out
 
     def ends(self, variant: int) -> tuple[XY, XY]:
-        legs = self.legs(variant)
-        return legs[0][0], legs[-1][1]
+        """(entry, exit) of the variant, without building every leg."""
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        first, last = (self.lines[-1], self.lines[0]) if variant & 1 else (self.lines[0], self.lines[-1])
+        flip_first = bool(variant & 2)
+        flip_last = flip_first != ((len(self.lines) - 1) % 2 == 1)
+        y0, a0, b0 = first[-1] if flip_first else first[0]
+        y1, a1, b1 = last[0] if flip_last else last[-1]
+        x0 = b0 if flip_first else a0
+        x1 = a1 if flip_last else b1
+        return (c * x0 - s * y0, s * x0 + c * y0), (c * x1 - s * y1, s * x1 + c * y1)
 
 
 def sweep(cell: BaseGeometry, angle: float, spacing: float) -> Sweep:

@@ -291,8 +291,8 @@ class Domain:
         """Option sets for a base stop before task t (recharge, refill agent, clean)."""
         refills: list[str | None] = [None]
         if t.kind == "pulverize_region":
-            need = self.litres[self.tasks.index(t)]
-            if s.agent != t.agent or s.loads < need + TANK_EPS_L:
+            litres = self.litres[self.tasks.index(t)]
+            if s.agent != t.agent or s.loads < litres + TANK_EPS_L:
                 refills = [t.agent]
             elif s.loads < self.tank_capacity:
                 refills = [None, t.agent]

@@ -3,21 +3,34 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import msgspec
 import pytest
 import shapely
 from harpia.schemas.drone import DEFAULT_PROFILE, DroneProfile
 from harpia.schemas.errors import InputError
-from harpia.schemas.geo import resolve_map
+from harpia.schemas.geo import FarmMap, load_map, resolve_map
+from harpia.schemas.planning import PatternSpec
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import NoRoute, Route
 from harpia.schemas.sensors import survey_geometry
-from harpia.services.paths.coverage import coverage, line_spacing, long_side_angle
+from harpia.services.paths import assemble, quality
+from harpia.services.paths.coverage import (
+    Pattern,
+    coverage,
+    line_spacing,
+    long_side_angle,
+    pattern,
+    turn_time_s,
+    turn_times_s,
+)
 from harpia.services.paths.table import distance_table, distance_table_with
 from shapely.geometry import LineString
 from test_paths_maps import make_map
 from test_paths_visgraph import independent_ok
+
+MAPS = Path(__file__).resolve().parents[2] / "maps"
 
 
 def test_spacing_follows_camera_and_swath() -> None:
@@ -114,3 +127,103 @@ def test_profile_changes_the_coverage_cost() -> None:
     a = {c.region: c.spray_m for c in distance_table(fmap, DEFAULT_PROFILE)[1]}
     b = {c.region: c.spray_m for c in distance_table(fmap, wide)[1]}
     assert all(b[k] < a[k] for k in a if a[k] > 500)
+
+
+# --- sweep choice, cells, headland, coverage quality (issue 17) ----------------------------
+SPRAY = DEFAULT_PROFILE.tank.swath_m
+
+
+def _cut_field() -> tuple[FarmMap, CollisionModel]:
+    region = shapely.box(-400, -300, 400, 300)
+    zone = shapely.box(100, 50, 200, 150)
+    fmap = make_map([zone], [(-690, -690)], regions={"field": region})
+    return fmap, CollisionModel(fmap, 10.0)
+
+
+def test_cut_field_is_covered_cell_by_cell() -> None:
+    fmap, cm = _cut_field()
+    pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, cm)
+    assert isinstance(pat, Pattern)
+    assert pat.cells >= 3 and len(pat.cell_angles) == pat.cells
+    assert cm.route_ok(pat.points) and independent_ok(cm, pat.points)
+    area = fmap.regions["field"].intersection(cm.free)
+    assert quality.fraction(quality.swath(pat.points, pat.working, SPRAY), area) >= 0.99
+    # Cell by cell: far fewer non-working metres than crossing the zone on every line.
+    assert pat.length_m - pat.working_m < 0.1 * pat.length_m
+
+
+def test_convex_uncut_field_is_one_cell() -> None:
+    region = shapely.affinity.rotate(shapely.box(-300, -100, 300, 100), 25, origin=(0, 0))
+    fmap = make_map([shapely.box(500, 500, 550, 550)], [(-690, -690)], regions={"field": region})
+    pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, CollisionModel(fmap, 10.0))
+    assert isinstance(pat, Pattern) and pat.cells == 1
+    assert math.degrees(pat.angle_rad) == pytest.approx(25.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("passes", [1, 2])
+def test_headland_passes_lie_inside_the_free_area(passes: int) -> None:
+    fmap, cm = _cut_field()
+    area = fmap.regions["field"].intersection(cm.free)
+    runs, flown, interior, _ = assemble.headland_runs(area, SPRAY, passes, fmap.location("field"))
+    assert flown == passes and len(runs) == 2 * passes  # the outer ring and the zone's, per pass
+    inside = area.buffer(1e-6)
+    for k, run in enumerate(runs):
+        line = shapely.LineString(run)
+        assert inside.covers(line)
+        # On its offset, (k // 2 + 1/2) spacings in, but for the spikes into sharp corners.
+        d = [area.boundary.distance(shapely.Point(p)) for p in run]
+        assert max(d) == pytest.approx((k // 2 + 0.5) * SPRAY, abs=1e-6)
+    assert interior.area == pytest.approx(area.buffer(-passes * SPRAY).area)
+    spec = PatternSpec(region="field", task="spray", headland=passes)
+    pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, cm, spec)
+    assert isinstance(pat, Pattern) and pat.headland == passes
+    assert cm.route_ok(pat.points) and independent_ok(cm, pat.points)
+    assert quality.fraction(quality.swath(pat.points, pat.working, SPRAY), area) >= 0.99
+
+
+@pytest.mark.parametrize("name", ["farm", "campus", "campus_field"])
+@pytest.mark.parametrize("passes", [0, 1])
+def test_spray_covers_every_shipped_region(name: str, passes: int) -> None:
+    fmap = load_map(MAPS / f"{name}.geojson")
+    cm = collision_model(fmap)
+    for region in fmap.regions:
+        spec = PatternSpec(region=region, task="spray", headland=passes)
+        pat = pattern(fmap, region, "spray", DEFAULT_PROFILE, cm, spec)
+        assert isinstance(pat, Pattern), (region, pat)
+        target = fmap.regions[region].intersection(cm.free)
+        got = quality.fraction(quality.swath(pat.points, pat.working, SPRAY), target)
+        assert got >= 0.99, (region, passes, got)
+
+
+@pytest.mark.parametrize("name", ["farm", "campus", "campus_field"])
+def test_survey_photos_cover_every_shipped_region(name: str) -> None:
+    fmap = load_map(MAPS / f"{name}.geojson")
+    cm = collision_model(fmap)
+    g = survey_geometry(DEFAULT_PROFILE)
+    for region in fmap.regions:
+        pat = pattern(fmap, region, "survey", DEFAULT_PROFILE, cm)
+        assert isinstance(pat, Pattern), (region, pat)
+        target = fmap.regions[region].intersection(cm.free)
+        assert quality.fraction(quality.photo_footprints(pat.points, pat.working, g), target) >= 0.99, region
+
+
+def test_pattern_is_the_same_twice() -> None:
+    fmap = resolve_map("campus")
+    cm = collision_model(fmap)
+    for region in ("region_2", "region_3"):
+        spec = PatternSpec(region=region, task="spray", headland=1)
+        a = pattern(fmap, region, "spray", DEFAULT_PROFILE, cm, spec)
+        b = pattern(fmap, region, "spray", DEFAULT_PROFILE, collision_model(resolve_map("campus")), spec)
+        assert isinstance(a, Pattern) and a == b
+
+
+def test_turn_time_counts_the_u_turns() -> None:
+    region = shapely.box(0, 0, 400, 100)  # five 400 m lines, 20 m apart: four U-turns
+    fmap = make_map([shapely.box(500, 500, 550, 550)], [(-690, -690)], regions={"field": region})
+    pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, CollisionModel(fmap, 10.0))
+    assert isinstance(pat, Pattern)
+    v, a = DEFAULT_PROFILE.cruise_speed_mps, DEFAULT_PROFILE.max_accel_mps2
+    per = turn_times_s(pat, DEFAULT_PROFILE, v)
+    assert sum(per) == pytest.approx(turn_time_s(pat, DEFAULT_PROFILE, v))
+    # Two right angles per U-turn, each passed at v/2: (v/2)^2 / (a v) apiece.
+    assert turn_time_s(pat, DEFAULT_PROFILE, v) == pytest.approx(4 * 2 * (v / 2) ** 2 / (a * v))

@@ -7,6 +7,7 @@ real planner (fast engine + unified-planning's validator through portfolio.solve
 from __future__ import annotations
 
 import functools
+import itertools
 
 import msgspec
 import pytest
@@ -62,7 +63,7 @@ def test_a_survey_beyond_one_battery_flies_in_sorties_that_tile_the_pattern() ->
     chunks = inst.chunks
     assert len(chunks) >= 2
     assert chunks[0].from_m == 0.0 and chunks[-1].to_m == pytest.approx(length)
-    assert all(a.to_m == b.from_m for a, b in zip(chunks, chunks[1:], strict=False))  # resume exactly there
+    assert all(a.to_m == b.from_m for a, b in itertools.pairwise(chunks))  # resume exactly there
     r = plan_of(p)
     assert [c.name for c in r.chunks] == [c.name for c in chunks]
     work = [a.args[0] for a in r.actions if a.name == "take_image"]

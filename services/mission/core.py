@@ -25,7 +25,8 @@ from harpia.schemas.geo import FarmMap
 from harpia.schemas.goals import GoalAdd, GoalRemove
 from harpia.schemas.paths import CoverageReply, PlannerName, RouteReply
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
-from harpia.schemas.telemetry import GeofenceViolation, Telemetry, VehicleEvent
+from harpia.schemas.telemetry import GeofenceViolation, Photo, Telemetry, VehicleEvent
+from harpia.services.mission import covering
 from harpia.schemas.vehicle import CommandAck, CommandDone
 from harpia.services.mesh.runner import StepFn
 from harpia.services.mission.dispatch import next_action, on_decision, on_path, on_vehicle
@@ -45,8 +46,11 @@ def step(state: MissionState, topic: str, msg: Any, now: float) -> tuple[Mission
     s = working_copy(state)
     out: Out = []
     if isinstance(msg, Telemetry):
+        covering.on_telemetry(s, s.tel, msg)
         s.tel = msg
         s.battery_min = min(s.battery_min, msg.battery_pct)
+    elif isinstance(msg, Photo):
+        covering.on_photo(s, msg)
     elif isinstance(msg, GeofenceViolation):
         s.violations += 1
         out.append(log_msg("error", f"geofence violation: {msg.zone} at {msg.lon:.6f},{msg.lat:.6f}"))

@@ -28,7 +28,7 @@ from harpia.schemas.vehicle import (
     ReturnToBase,
     Takeoff,
 )
-from harpia.services.mission import progress
+from harpia.services.mission import covering, progress
 from harpia.services.mission.expand import destination, expand
 from harpia.services.mission.legs import route_length, split_flagged, split_route
 from harpia.services.mission.replan import after_return, finish, request_replan, start_return
@@ -79,7 +79,7 @@ def next_action(s: MissionState, now: float, out: Out) -> None:
         end = s.problem.mission.end
         if t is not None and t.mode == "landed" and t.at_base == end and s.dropped:
             names = ", ".join(goal_name(g) for g in s.dropped)
-            finish(s, "partial", f"landed at {end} without {len(s.dropped)} goals beyond the battery: {names}", out)
+            finish(s, "partial", f"landed at {end} without {len(s.dropped)} goals ({names}): see dropped_goals", out)
         elif t is not None and t.mode == "landed" and t.at_base == end:
             finish(s, "completed", "", out)
         else:
@@ -324,12 +324,29 @@ def _action_done(s: MissionState, now: float, out: Out) -> None:
         )
     )
     if a.name in ("take_image", "pulverize_region"):
+        key = covering.goal_key(progress.action_goal(s, a)[0])
+        s.sorties[key] = s.sorties.get(key, 0) + 1
         g = progress.completed(s, a)
         if g is not None:
-            _achieve(s, g)
+            _judge(s, g, out)
     s.here = destination(a, s.here)
     s.index += 1
     next_action(s, now, out)
+
+
+def _judge(s: MissionState, g: Goal, out: Out) -> None:
+    """The pattern is flown to its end: achieved if the photos / swath really cover the region,
+    else dropped with what was covered (flying the same pattern again would cover no more)."""
+    covered = covering.fraction(s, g)
+    if covered >= covering.ACHIEVED_FRACTION:
+        _achieve(s, g)
+        return
+    why = f"{goal_name(g)}: covered {100.0 * covered:.1f} % < {100.0 * covering.ACHIEVED_FRACTION:.0f} %"
+    out.append(log_msg("warning", why))
+    if g in s.goals:
+        s.goals.remove(g)
+        s.dropped.append(g)
+        s.dropped_why.append(why)
 
 
 def _achieve(s: MissionState, g: Goal) -> None:

@@ -12,7 +12,7 @@ from harpia.schemas.mission import DroppedGoal, MissionSummary, PlannerCount
 from harpia.schemas.paths import RouteRequest
 from harpia.schemas.planning import DroneState
 from harpia.schemas.topics import MISSION_STATUS, PATHS_REQUEST, PLANNING_PROBLEM
-from harpia.services.mission import progress
+from harpia.services.mission import covering, progress
 from harpia.services.mission.state import (
     MAX_RETURNS,
     MissionState,
@@ -137,6 +137,7 @@ def finish(s: MissionState, status: Outcome, reason: str, out: Out) -> None:
         distance_m=t.distance_m if t else 0.0,
         mission_time_s=t.t if t else 0.0,
         dropped_goals=[DroppedGoal(goal=g, reason=r) for g, r in zip(s.dropped, s.dropped_why, strict=False)],
+        goals=[covering.report(s, g) for g in [*s.goals, *s.dropped]],
     )
     out.append(status_msg(s, status, reason))
     out.append((MISSION_STATUS, summary))

@@ -19,6 +19,7 @@ from harpia.schemas.mission import LogMessage, MissionStatus
 from harpia.schemas.mission import MissionState as StatusState
 from harpia.schemas.paths import PlannerName
 from harpia.schemas.planning import PatternSpec, Plan, PlanningProblem
+from harpia.schemas.routing.covered import CoverageMeter
 from harpia.schemas.telemetry import Telemetry
 from harpia.schemas.topics import LOG, MISSION_STATUS
 from harpia.schemas.vehicle import FlyRoute
@@ -93,6 +94,10 @@ class MissionState:
     cov_approach_m: float = 0.0
     cov_pattern_m: float = 0.0
     cov_piece_m: float = 0.0
+    sorties: dict[str, int] = field(default_factory=dict)  # coverage flights per goal (covering.goal_key)
+    # What the photos and the sprayed swath cover (covering.py); mutable, so not a container
+    # field: the working copy shares it (it only ever grows, and only from vehicle reports).
+    meter: CoverageMeter | None = None
     end_status: Outcome | Literal[""] = ""
     end_reason: str = ""
 

@@ -53,13 +53,15 @@ class Payload:
     def tick(self, sim: Sim, seg: int, moved_m: float) -> None:
         on = self.working(seg)
         if self.kind == "spray":
-            sim.sprayer_on = on and sim.tank_l > 0.0
-            if sim.sprayer_on:
+            was = sim.sprayer_on
+            if was:
                 sim.tank_l = max(0.0, sim.tank_l - self.spray_l_per_m * moved_m)
-                if sim.tank_l <= 0.0:
-                    sim.sprayer_on = False
-                    sim.tank_agent = ""
-                    sim.event("info", "tank empty: sprayer off")
+            now = on and sim.tank_l > 0.0
+            if now != was:
+                self.switch(sim, now)
+            if sim.tank_l <= 0.0 and sim.tank_agent:
+                sim.tank_agent = ""
+                sim.event("info", "tank empty: sprayer off")
             return
         if not on:
             self.since_m = math.inf  # the next working stretch starts with a photo
@@ -78,5 +80,15 @@ class Payload:
             )
             sim.photos += 1
 
+    def switch(self, sim: Sim, on: bool) -> None:
+        """Turn the sprayer on or off with a telemetry sample on the sprayed side of the switch
+        (after turning on, before turning off), so that the swath ends exactly where it did."""
+        if on:
+            sim.sprayer_on = True
+        if not sim.telemetry_blocked():
+            sim.emit(VEHICLE_TELEMETRY, sim.telemetry())
+        sim.sprayer_on = on
+
     def stop(self, sim: Sim) -> None:
-        sim.sprayer_on = False
+        if sim.sprayer_on:
+            self.switch(sim, False)

@@ -15,7 +15,7 @@ from harpia.schemas.goals import Goal, GoalAdd, GoalEvent, MissionSpec
 from harpia.schemas.mission import ActionDispatch, ActionFeedback, LogMessage, MissionSummary
 from harpia.schemas.paths import CoverageReply, CoverageRequest, RouteReply, RouteRequest
 from harpia.schemas.planning import DroneState, Plan, PlanAction, PlanFailure, PlanningProblem
-from harpia.schemas.telemetry import GeofenceViolation, Telemetry
+from harpia.schemas.telemetry import GeofenceViolation, Photo, Telemetry
 from harpia.schemas.vehicle import Arm, CommandAck, CommandDone, FlyRoute, Hold, Land, Takeoff
 from harpia.services.mesh.capture import CaptureBus
 from harpia.services.mesh.runner import Service
@@ -47,6 +47,34 @@ def _plan(pid: str, problem_id: str, *actions: tuple[str, list[str]]) -> Plan:
     return Plan(
         plan_id=pid, problem_id=problem_id, actions=acts, makespan_s=10.0 * len(acts), planner="fast", validated=True
     )
+
+
+def _photos_over(region: str, alt: float, step_m: float = 60.0) -> list[Photo]:
+    """Photos on a grid over the region's bounds, close enough for their footprints to tile it."""
+    x0, y0, x1, y1 = FMAP.regions[region].bounds
+    out: list[Photo] = []
+    y = y0
+    while y <= y1 + step_m:
+        x = x0
+        while x <= x1 + step_m:
+            lon, lat = FMAP.to_wgs84(x, y)
+            out.append(Photo(t=200.0, index=len(out), lon=lon, lat=lat, alt_m=alt, heading_deg=0.0))
+            x += step_m
+        y += step_m
+    return out
+
+
+def test_a_pattern_flown_without_proof_of_coverage_is_not_achieved() -> None:
+    d = Driver()
+    g = Goal(action="take_image", region="region_1")
+    _start(d, [g])
+    plan = _plan("P1", "m.p0", ("take_image", ["region_1"]))
+    d.feed("vehicle/telemetry", _tel(1.0, 99.0, mode="hold", at_base=""))
+    d.s.plan, d.s.index, d.s.phase = plan, 0, "acting"
+    out: list[tuple[str, Any]] = []
+    dispatch._action_done(d.s, 10.0, out)
+    assert g not in d.s.achieved and g in d.s.dropped
+    assert "covered 0.0 % < 99 %" in d.s.dropped_why[0]
 
 
 class Driver:
@@ -147,6 +175,8 @@ def test_full_action_cycle_take_image_then_home() -> None:
     fly = _only(out, FlyRoute)
     # The pattern's own altitude, speed, camera trigger distance and working segments.
     assert (fly.task, fly.alt_m, fly.speed_mps, fly.trigger_m, fly.working) == ("survey", 110.0, 3.0, 25.0, [True])
+    for p in _photos_over("region_1", 110.0):  # the camera's photos, as the vehicle reports them
+        d.feed("vehicle/telemetry", p)
     out = d.feed("vehicle/reply", CommandDone(t=300.0, cmd_id=fly.cmd_id, ok=True))
     assert d.s.achieved == [Goal(action="take_image", region="region_1")]
     q3 = _only(out, FaultQuery)

@@ -129,8 +129,8 @@ def _buffer(pieces: list[list[XY]], half: float) -> list[BaseGeometry]:
 class CoverageMeter:
     """What the photos and the sprayer covered so far, and the fraction of each region that is.
 
-    Feed: `photo(x, y, alt_m, heading_deg)`, `spray(agent, p, q, litres)` (local frame, see
-    `FarmMap.to_local`). Ask: `fraction(region, kind, agent)`, `covered_geometry(kind, agent,
+    Feed: `photo(x, y, alt_m, heading_deg)`, `spray(agent, p, q, litres)`, `spray_off(agent)`
+    (local frame, see `FarmMap.to_local`). Ask: `fraction(region, kind, agent)`, `covered_geometry(kind, agent,
     region)`, `target(region)`, `photos_in(region)`, `litres_in(region, agent)`; counters
     `photos` (every photo), `litres` (every litre reported), `sprayed_m` (per agent).
     """

@@ -4,7 +4,7 @@ Pass k (1-based) follows the boundary of `area` offset inwards by (k - 1/2) spac
 passes' swaths tile a band k spacings wide along every edge, no-fly-zone margins included (a
 ring per hole); the sweep then covers what is left, `area` offset inwards by k spacings. Offsets
 use round joins: at a reflex corner the pass keeps its distance to the boundary (a mitred
-corner would leave the corner's inner wedge under-sprayed). Rings are oriented
+corner would leave the corner's inner wedge under-sprayed); the interior uses mitred ones. Rings are oriented
 counter-clockwise (holes clockwise) whatever the GEOS release returns.
 """
 
@@ -42,7 +42,10 @@ def passes(area: BaseGeometry, spacing: float, count: int) -> tuple[list[list[Ri
         if not rings:
             break
         out.append(rings)
-    interior = shapely.make_valid(area.buffer(-len(out) * spacing)) if out else area
+    # The interior with mitred joins: its reflex corners stay corners, not arcs of 8 vertices
+    # each, which would add a candidate direction and a cell cut per vertex to the sweep's
+    # choice; the mitre lies on the area's side, so the interior stays inside the area.
+    interior = shapely.make_valid(area.buffer(-len(out) * spacing, join_style="mitre")) if out else area
     return out, shapely.MultiPolygon(polygons(interior)) if polygons(interior) else Polygon()
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 from harpia.schemas.routing.route import XY
 
 EXACT_MAX = 8
@@ -40,40 +41,41 @@ def order_parts(parts: Sequence[Variants], start: XY) -> list[tuple[int, int]]:
         return []
     if n > EXACT_MAX:
         return _greedy(parts, start)
-    inf = math.inf
-    # cost[mask][(i, v)]: shortest connections from start through `mask`, ending with part i as v.
-    cost: dict[tuple[int, int, int], float] = {}
-    back: dict[tuple[int, int, int], tuple[int, int, int] | None] = {}
-    for i in range(n):
-        for v, (entry, _) in enumerate(parts[i]):
-            cost[(1 << i, i, v)] = math.dist(start, entry)
-            back[(1 << i, i, v)] = None
+    # Nodes: (part, variant) pairs; dist[a, b] = from a's exit to b's entry.
+    nodes = [(i, v) for i in range(n) for v in range(len(parts[i]))]
+    part_of = np.asarray([i for i, _ in nodes])
+    entry = np.asarray([parts[i][v][0] for i, v in nodes], dtype=float)
+    exit_ = np.asarray([parts[i][v][1] for i, v in nodes], dtype=float)
+    dist = np.hypot(exit_[:, None, 0] - entry[None, :, 0], exit_[:, None, 1] - entry[None, :, 1])
+    home = np.asarray(start, dtype=float)
+    m = len(nodes)
+    # cost[mask, a]: shortest connections from start through the parts in mask, ending as node a.
+    cost = np.full((1 << n, m), np.inf)
+    back = np.full((1 << n, m), -1, dtype=np.int64)
+    cost[1 << part_of, np.arange(m)] = np.hypot(*(entry - home).T)
     for mask in range(1, 1 << n):
-        for i in range(n):
-            if not mask & (1 << i):
+        c = cost[mask]
+        if not np.isfinite(c).any():
+            continue
+        cand = c[:, None] + dist  # from each node (inf if not ending mask) to each node
+        src = np.argmin(cand, axis=0)  # first (lowest) source on ties
+        best = cand[src, np.arange(m)]
+        for t in range(m):
+            j = int(part_of[t])
+            if mask & (1 << j):
                 continue
-            for v in range(len(parts[i])):
-                here_key = (mask, i, v)
-                c = cost.get(here_key, inf)
-                if c == inf:
-                    continue
-                here = parts[i][v][1]
-                for j in range(n):
-                    if mask & (1 << j):
-                        continue
-                    for w, (entry, _) in enumerate(parts[j]):
-                        nk = (mask | (1 << j), j, w)
-                        nc = c + math.dist(here, entry)
-                        if nc < cost.get(nk, inf):
-                            cost[nk] = nc
-                            back[nk] = here_key
+            nm = mask | (1 << j)
+            if best[t] < cost[nm, t]:
+                cost[nm, t] = best[t]
+                back[nm, t] = src[t]
     full = (1 << n) - 1
-    end = min(
-        ((cost[(full, i, v)] + math.dist(parts[i][v][1], start), i, v) for i in range(n) for v in range(len(parts[i]))),
-    )
-    step: tuple[int, int, int] | None = (full, end[1], end[2])
+    total = cost[full] + np.hypot(*(exit_ - home).T)
+    a = int(np.argmin(total))
+    mask = full
     out: list[tuple[int, int]] = []
-    while step is not None:
-        out.append((step[1], step[2]))
-        step = back[step]
+    while a >= 0:
+        out.append(nodes[a])
+        prev = int(back[mask, a])
+        mask &= ~(1 << int(part_of[a]))
+        a = prev
     return out[::-1]

@@ -173,7 +173,7 @@ def test_headland_passes_lie_inside_the_free_area(passes: int) -> None:
         # On its offset, (k // 2 + 1/2) spacings in, but for the spikes into sharp corners.
         d = [area.boundary.distance(shapely.Point(p)) for p in run]
         assert max(d) == pytest.approx((k // 2 + 0.5) * SPRAY, abs=1e-6)
-    assert interior.area == pytest.approx(area.buffer(-passes * SPRAY).area)
+    assert interior.area == pytest.approx(area.buffer(-passes * SPRAY, join_style="mitre").area)
     spec = PatternSpec(region="field", task="spray", headland=passes)
     pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, cm, spec)
     assert isinstance(pat, Pattern) and pat.headland == passes

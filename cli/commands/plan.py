@@ -100,6 +100,21 @@ def plan_json(plan: Plan) -> dict[str, Any]:
         "plan_time_s": plan.wall_plan_time_s,
         "planner": plan.planner,
         "validated": plan.validated,
+        # The sorties a coverage goal is split into: where each starts and ends on its pattern.
+        "chunks": [
+            {
+                "name": c.name,
+                "region": c.spec.region,
+                "task": c.spec.task,
+                "agent": c.agent,
+                "from_m": round(c.from_m, 3),
+                "to_m": round(c.to_m, 3),
+                "litres": round(c.litres, 3),
+                "entry": [c.entry_lon, c.entry_lat],
+                "exit": [c.exit_lon, c.exit_lat],
+            }
+            for c in plan.chunks
+        ],
     }
 
 
@@ -128,6 +143,9 @@ def _run(args: Any) -> int:
             f"  {a.start_s:9.2f}  {a.name:<17} {' '.join(a.args):<24} {a.duration_s:8.2f} s  "
             f"battery {a.battery_before_pct:5.1f} -> {a.battery_after_pct:5.1f} %"
         )
+    for c in reply.chunks:
+        litres = f", {c.litres:.1f} l" if c.spec.task == "spray" else ""
+        print(f"  sortie {c.name}: pattern {c.from_m:.0f}..{c.to_m:.0f} m of {c.spec.task} {c.spec.region}{litres}")
     return 0
 
 

@@ -152,6 +152,20 @@ def log_payload(t_ns: int, level: int, name: str, text: str) -> bytes:
     )
 
 
+def _off_line_m(a: tuple[float, float], m: tuple[float, float], b: tuple[float, float]) -> float:
+    """How far m lies from the line a-b (metres, equirectangular), or from a when a and b meet."""
+    k = math.cos(math.radians(a[1])) * 111_320.0
+    ax, ay, mx, my, bx, by = a[0] * k, a[1] * 111_320.0, m[0] * k, m[1] * 111_320.0, b[0] * k, b[1] * 111_320.0
+    dx, dy = bx - ax, by - ay
+    n = math.hypot(dx, dy)
+    if n == 0.0:
+        return math.hypot(mx - ax, my - ay)
+    # Beyond b (the drone turned back) is off the run whatever the cross-track distance.
+    if (mx - ax) * dx + (my - ay) * dy > n * n:
+        return math.inf
+    return abs((mx - ax) * dy - (my - ay) * dx) / n
+
+
 def _metres(a: tuple[float, float], b: tuple[float, float]) -> float:
     """Equirectangular distance: exact enough to thin a track at metre scale."""
     k = math.cos(math.radians((a[1] + b[1]) / 2.0))
@@ -268,7 +282,10 @@ class FoxgloveDeriver:
     def _add_track_point(self, uav: str, p: tuple[float, float]) -> None:
         pts = self.track.setdefault(uav, [])
         if not pts or _metres(pts[-1], p) >= TRACK_MIN_STEP_M:
-            pts.append(p)
+            if len(pts) >= 2 and _off_line_m(pts[-2], pts[-1], p) < TRACK_MIN_STEP_M:
+                pts[-1] = p  # still on the same straight run: extend it (the republished track stays small)
+            else:
+                pts.append(p)
             self._track_dirty = True
 
     def _maybe_track(self, t_ns: int) -> Out:

@@ -110,7 +110,8 @@ def test_bad_input_exits_2_in_one_line_before_anything_starts(tmp_path: Path, ar
 
 def test_an_infeasible_mission_is_reported_before_take_off(tmp_path: Path) -> None:
     mission = tmp_path / "far.json"
-    # region_5 of the farm needs a 21 km survey: beyond one battery at any health
+    # region_5 of the farm (248 ha) is flown in sorties at full health; at health 0.1 a battery
+    # lasts 4 minutes, and not even a sortie to the nearest point of its pattern and back fits.
     mission.write_text(
         json.dumps(
             {
@@ -121,7 +122,10 @@ def test_an_infeasible_mission_is_reported_before_take_off(tmp_path: Path) -> No
             }
         )
     )
-    p = harpia_cli("run", "--map", "farm", "--mission", str(mission), "--out", str(tmp_path), "--json")
+    p = harpia_cli(
+        "run", "--map", "farm", "--mission", str(mission), "--out", str(tmp_path), "--json",
+        "--health", "0.1", "--assumed-health", "0.1",
+    )  # fmt: skip
     assert p.returncode == 3, p.stderr[-1000:]
     s = json.loads(p.stdout)
     jsonschema.validate(s, CONTRACT)

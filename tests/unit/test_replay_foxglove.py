@@ -117,8 +117,24 @@ def test_track_every_30_s_of_sim_time_and_at_the_end() -> None:
     assert ch == fx.TRACK and t_end == 100 * 10**9
     check(fx.TRACK, last)
     (feat,) = geo(last)["features"]
-    assert feat["geometry"]["type"] == "LineString" and len(feat["geometry"]["coordinates"]) == 1001
-    assert len(geo(tracks[0][1])["features"][0]["geometry"]["coordinates"]) == 301
+    # A straight run is one segment from its first point to the latest (a 4-hour field survey
+    # would otherwise republish every sample every 30 s: 43 MB against 1.8 MB measured).
+    assert feat["geometry"] == {"type": "LineString", "coordinates": [[-47.9, -22.0], [-47.89, -22.0]]}
+    assert geo(tracks[0][1])["features"][0]["geometry"]["coordinates"] == [[-47.9, -22.0], [-47.897, -22.0]]
+
+
+def test_track_keeps_the_corners_of_a_lawnmower() -> None:
+    d = fx.FoxgloveDeriver()
+    pts = [(0, 0), (100, 0), (100, 20), (0, 20)]  # metres east, north: out, over, back
+    t = 0
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+        for k in range(10):
+            x, y = x0 + (x1 - x0) * k / 10, y0 + (y1 - y0) * k / 10
+            d.on_message(tel(t / 10, lon=-47.9 + x / 103_000.0, lat=-22.0 + y / 111_320.0), t * 10**8)
+            t += 1
+    d.on_message(tel(t / 10, lon=-47.9, lat=-22.0 + 20 / 111_320.0), t * 10**8)
+    (feat,) = geo(d.finish()[0][2])["features"]
+    assert len(feat["geometry"]["coordinates"]) == 4  # the lawnmower's corners, nothing between
 
 
 def test_track_thins_points_closer_than_the_step() -> None:

@@ -20,6 +20,8 @@ BENCHES: dict[str, tuple[str, str]] = {
     "fleet": ("harpia.bench.fleet", "several drones on one mesh: the load test"),
     "selector": ("harpia.bench.selector_missions", "path-planner selector at mission level"),
     "startup": ("harpia.bench.startup", "fresh-process start-up: --help, plan, path, planning service"),
+    "coverage": ("harpia.bench.coverage", "coverage patterns: length vs the swath bound, direction, coverage"),
+    "sorties": ("harpia.bench.sorties", "fields beyond one battery: sorties, coverage, missions by health"),
 }
 
 

@@ -15,6 +15,7 @@ cost of the action, and the mission flies exactly these waypoints.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -29,16 +30,15 @@ from harpia.schemas.routing import visgraph
 from harpia.schemas.routing.collision import CollisionModel
 from harpia.schemas.routing.route import XY, NoRoute, Route, RouteResult
 from harpia.schemas.sensors import spray_geometry, survey_geometry
-from harpia.services.paths import assemble, quality
+from harpia.services.paths import assemble
 from harpia.services.paths.choice import choose
 from harpia.services.paths.kinematics import extra_time_s, vertex_extra_s
-from harpia.services.paths.sweep import edge_angles, fold
+from harpia.services.paths.sweep import clip_leg, edge_angles, fold
 from shapely import affinity
 from shapely.geometry.base import BaseGeometry
 
 Task = Literal["survey", "spray"]
 NAME = "coverage"
-CUT_PASS_BELOW = 0.995  # swath coverage under which a cut area also gets its cut-edge pass
 
 
 @dataclass(frozen=True)
@@ -133,8 +133,7 @@ def pattern(
 ) -> Pattern | NoRoute:
     """The open pattern over `region ∩ free space`: headland passes, then the cells' sweeps in
     the order and directions of least modelled time, then (spraying an area that a no-fly
-    zone's margin or the map's boundary cuts, when the sweep alone leaves more than
-    1 - CUT_PASS_BELOW unsprayed) a pass along the cut edges, where sweep lines cannot reach."""
+    zone's margin or the map's boundary cuts) a pass along the cut edges."""
     if region not in fmap.regions:
         raise InputError(f"map {fmap.name!r}: no region named {region!r}")
     spacing = line_spacing(profile, task, spec)
@@ -144,13 +143,22 @@ def pattern(
     if area.is_empty or area.area <= 0.0:
         return NoRoute(f"region {region} lies entirely inside no-fly zones (or their margin)", NAME)
     count = spec.headland if spec is not None else 0
-    runs, flown, interior, here = assemble.headland_runs(area, spacing, count, fmap.location(region))
+    runs, flown, interior, here = assemble.headland_runs(area, spacing, count, fmap.location(region), cmodel.segment_ok)
     chosen = choose(interior, spacing, speed, profile.max_accel_mps2, here) if not interior.is_empty else None
-    runs += assemble.sweep_runs(chosen, cmodel.free)
+    trim = (0.0, 0.0)
+    if task == "survey":
+        g = survey_geometry(profile, spec_goal(spec), f"region {spec.region}" if spec else "camera")
+        trim = assemble.survey_trim(g.footprint_h_m, g.trigger_m)
+    runs += assemble.sweep_runs(chosen, cmodel.free, trim)
     if runs and task == "spray" and area.area < poly.area * (1.0 - 1e-9):
-        covered = quality.fraction(quality.swath_of_runs(runs, spacing), area)
-        if covered < CUT_PASS_BELOW:
-            runs += assemble.cut_runs(area, poly, runs[-1][-1])
+        # Where a zone's margin (or the map's boundary) cuts the region, sweep lines stop at the
+        # cut, short of the margin band that the coverage goal still asks for (region minus the
+        # raw zones, schemas/routing/covered.py): a pass on the cut's edge sprays half a swath
+        # into the margin (all of it when the margin is at most half a swath), and the corners
+        # that slanted line ends leave at the cut.
+        target = shapely.make_valid(poly.difference(cmodel.raw_zones))
+        edges = assemble.cut_runs(area, poly, target, spacing, runs[-1][-1])
+        runs += [p for e in edges for p in _free_parts(e, cmodel)]
     if not runs:
         return NoRoute(f"region {region}: no pattern line fits in the free part of the region", NAME)
     joined = assemble.join(runs, cmodel)
@@ -169,6 +177,20 @@ def pattern(
         headland=flown,
         cell_angles=tuple(p.sweep.angle for p in parts),
     )
+
+
+def _free_parts(run: list[XY], cmodel: CollisionModel) -> list[list[XY]]:
+    """A cut pass whose pushed ends left free space, cut back to the parts inside it."""
+    if cmodel.route_ok(run):
+        return [run]
+    out: list[list[XY]] = []
+    for a, b in itertools.pairwise(run):
+        for p, q in clip_leg(a, b, cmodel.free):
+            if out and out[-1][-1] == p:
+                out[-1].append(q)
+            else:
+                out.append([p, q])
+    return out
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ counter-clockwise (holes clockwise) whatever the GEOS release returns.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import shapely
 from harpia.schemas.routing.route import XY
@@ -66,13 +67,19 @@ def start_at(ring: Ring, p: XY) -> Ring:
     return ring
 
 
-def spiked(ring: Ring, spacing: float, max_interior_deg: float = SPIKE_BELOW_DEG) -> list[XY]:
+def spiked(
+    ring: Ring,
+    spacing: float,
+    ok: Callable[[XY, XY], bool] = lambda p, q: True,
+    max_interior_deg: float = SPIKE_BELOW_DEG,
+) -> list[XY]:
     """The ring with a spike into each sharp convex corner: an inward offset's corner C sits
     (spacing/2) / sin(b/2) from the area's vertex (b the corner's interior angle), so the swath
     along the two legs leaves the corner's tip unsprayed; flying from C towards the vertex until
     it is spacing/2 away, and back, covers it. Counter-clockwise rings turn left at convex
     corners (clockwise hole rings turn right at theirs: the same test on the cross product's
-    sign relative to the ring's orientation)."""
+    sign relative to the ring's orientation). A spike that `ok` refuses (it would leave free
+    space: a corner narrower than the ring suggests) is left out."""
     pts = list(ring[:-1])
     n = len(pts)
     if n < 3:
@@ -100,7 +107,8 @@ def spiked(ring: Ring, spacing: float, max_interior_deg: float = SPIKE_BELOW_DEG
         lb = math.hypot(bx, by)
         reach = half / max(math.cos(abs(turn) / 2.0), 1e-6) - half
         tip = (c[0] + bx / lb * reach, c[1] + by / lb * reach)
-        out.extend([tip, c])
+        if ok(c, tip):
+            out.extend([tip, c])
     return out
 
 

@@ -63,12 +63,21 @@ def test_pattern_covers_region_and_avoids_zone(task: str) -> None:
     assert r.points[0] == home and r.points[-1] == home
     assert cm.route_ok(r.points) and independent_ok(cm, r.points)
     spacing = line_spacing(DEFAULT_PROFILE, task)
-    swath = LineString(r.points).buffer(spacing / 2 + 1e-6, cap_style="flat")
-    uncovered = fmap.regions["field"].difference(swath).difference(cm.zones)
-    # Everything outside the buffered zone lies within half a spacing of the pattern.
-    assert uncovered.area < 1e-3 * region.area
+    pat = pattern(fmap, "field", task, DEFAULT_PROFILE, cm)  # type: ignore[arg-type]
+    assert isinstance(pat, Pattern)
+    if task == "spray":
+        swath = LineString(r.points).buffer(spacing / 2 + 1e-6, cap_style="flat")
+        uncovered = fmap.regions["field"].difference(swath).difference(cm.zones)
+        # Everything outside the buffered zone lies within half a spacing of the pattern.
+        assert uncovered.area < 1e-3 * region.area
+        assert _sprayed(fmap, "field", pat) >= 0.99
+    else:
+        # Survey lines stop short of the edge by what the photos' footprint reaches beyond them.
+        g = survey_geometry(DEFAULT_PROFILE)
+        got = quality.goal_fraction(fmap, "field", pat.points, pat.working, DEFAULT_PROFILE.camera, SPRAY, g)
+        assert got >= 0.99
     # Length from the pattern: about area / spacing plus the connections, not a constant.
-    assert r.length_m > region.area / spacing
+    assert r.length_m > 0.8 * region.area / spacing
     assert r.length_m == pytest.approx(sum(math.dist(a, b) for a, b in zip(r.points, r.points[1:], strict=False)))
 
 
@@ -133,6 +142,11 @@ def test_profile_changes_the_coverage_cost() -> None:
 SPRAY = DEFAULT_PROFILE.tank.swath_m
 
 
+def _sprayed(fmap: FarmMap, region: str, pat: Pattern) -> float:
+    """What the mission's coverage meter says the pattern sprays of region minus the raw zones."""
+    return quality.goal_fraction(fmap, region, pat.points, pat.working, DEFAULT_PROFILE.camera, SPRAY)
+
+
 def _cut_field() -> tuple[FarmMap, CollisionModel]:
     region = shapely.box(-400, -300, 400, 300)
     zone = shapely.box(100, 50, 200, 150)
@@ -148,6 +162,7 @@ def test_cut_field_is_covered_cell_by_cell() -> None:
     assert cm.route_ok(pat.points) and independent_ok(cm, pat.points)
     area = fmap.regions["field"].intersection(cm.free)
     assert quality.fraction(quality.swath(pat.points, pat.working, SPRAY), area) >= 0.99
+    assert _sprayed(fmap, "field", pat) >= 0.99  # the mission's meter: region minus the raw zone
     # Cell by cell: far fewer non-working metres than crossing the zone on every line.
     assert pat.length_m - pat.working_m < 0.1 * pat.length_m
 
@@ -179,6 +194,7 @@ def test_headland_passes_lie_inside_the_free_area(passes: int) -> None:
     assert isinstance(pat, Pattern) and pat.headland == passes
     assert cm.route_ok(pat.points) and independent_ok(cm, pat.points)
     assert quality.fraction(quality.swath(pat.points, pat.working, SPRAY), area) >= 0.99
+    assert _sprayed(fmap, "field", pat) >= 0.99
 
 
 @pytest.mark.parametrize("name", ["farm", "campus", "campus_field"])
@@ -190,8 +206,7 @@ def test_spray_covers_every_shipped_region(name: str, passes: int) -> None:
         spec = PatternSpec(region=region, task="spray", headland=passes)
         pat = pattern(fmap, region, "spray", DEFAULT_PROFILE, cm, spec)
         assert isinstance(pat, Pattern), (region, pat)
-        target = fmap.regions[region].intersection(cm.free)
-        got = quality.fraction(quality.swath(pat.points, pat.working, SPRAY), target)
+        got = _sprayed(fmap, region, pat)
         assert got >= 0.99, (region, passes, got)
 
 
@@ -203,8 +218,8 @@ def test_survey_photos_cover_every_shipped_region(name: str) -> None:
     for region in fmap.regions:
         pat = pattern(fmap, region, "survey", DEFAULT_PROFILE, cm)
         assert isinstance(pat, Pattern), (region, pat)
-        target = fmap.regions[region].intersection(cm.free)
-        assert quality.fraction(quality.photo_footprints(pat.points, pat.working, g), target) >= 0.99, region
+        got = quality.goal_fraction(fmap, region, pat.points, pat.working, DEFAULT_PROFILE.camera, SPRAY, g)
+        assert got >= 0.99, (region, got)
 
 
 def test_pattern_is_the_same_twice() -> None:

@@ -180,3 +180,14 @@ def test_order_is_the_exact_optimum_for_few_parts() -> None:
     got = order.order_parts(parts, start)
     assert sorted(i for i, _ in got) == list(range(5))
     assert cost(got) == pytest.approx(brute)
+
+
+def test_many_parts_are_ordered_greedily_each_once() -> None:
+    rng = np.random.default_rng(11)
+    parts = [
+        [((float(x), float(y)), (float(x) + 10, float(y)))] for x, y in rng.uniform(-500, 500, (order.EXACT_MAX + 4, 2))
+    ]
+    got = order.order_parts(parts, (0.0, 0.0))
+    assert sorted(i for i, _ in got) == list(range(len(parts)))
+    # Greedy: the first part is the one whose entry is nearest the start.
+    assert got[0][0] == min(range(len(parts)), key=lambda i: math.dist((0.0, 0.0), parts[i][0][0]))

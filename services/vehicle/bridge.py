@@ -5,8 +5,16 @@
 vehicle service: per command one Telemetry, the CommandAck (rejections by the simulator's own
 checks, on a mirror of the vehicle), then Telemetry at the rate of the vehicle's clock, events,
 a last Telemetry and the CommandDone. Routes become mission uploads + MAV_CMD_MISSION_START;
-take-off, landing and arming are COMMAND_LONGs. The payload (tank, camera) is the bridge's own
-bookkeeping, as on the simulator. `t` is the vehicle's clock (time_boot_ms).
+take-off, landing and arming are COMMAND_LONGs. `t` is the vehicle's clock (time_boot_ms).
+
+The payload as a ground station flies it: a survey route switches the camera with
+MAV_CMD_DO_SET_CAM_TRIGG_DIST (trigger_m, firing once at once; 0 after) around each working
+stretch, a spray route the pump with DO_SET_SERVO on SPRAY_SERVO; each CAMERA_FEEDBACK becomes a
+Photo, each pump switch a Telemetry sample on the sprayed side (bridge_autopilot.py reads them).
+The tank is the vehicle's report when it makes one (`harpia sim`), else the bridge's estimate;
+which agent is in it, and whether the lens is clean, are the bridge's bookkeeping as on the
+simulator. A refill or a lens cleaning is reported to a vehicle that reports its tank with
+MAV_CMD_GROUND_CREW (mavlink_common.py), so that the simulated drone's tank is full too.
 """
 
 from __future__ import annotations
@@ -20,16 +28,18 @@ from harpia.schemas import topics as reg
 from harpia.schemas.errors import HarpiaError
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.mission import LogMessage
-from harpia.schemas.telemetry import FlightMode, GeofenceViolation, VehicleEvent
+from harpia.schemas.telemetry import FlightMode, GeofenceViolation, Photo, VehicleEvent
 from harpia.schemas.topics import LOG
 from harpia.schemas.vehicle import (
     Arm,
+    CleanCamera,
     CommandAck,
     CommandDone,
     FlyRoute,
     Hold,
     Land,
     Recharge,
+    RefillTank,
     ReturnToBase,
     Takeoff,
 )
@@ -39,7 +49,15 @@ from harpia.services.mesh.zenoh_bus import ZenohBus
 from harpia.services.vehicle.bridge_autopilot import VehicleLink
 from harpia.services.vehicle.commands import plan
 from harpia.services.vehicle.core import COMMAND, REPLY, TELEMETRY
-from harpia.services.vehicle.mavlink_common import SPRAY_SERVO, LogLevel, open_link, parse_key
+from harpia.services.vehicle.mavlink_common import (
+    MAV_CMD_GROUND_CREW,
+    PUMP_OFF_PWM,
+    PUMP_ON_PWM,
+    SPRAY_SERVO,
+    LogLevel,
+    open_link,
+    parse_key,
+)
 from harpia.services.vehicle.simulator import EventKind, Ground, Result, Sim, make_sim
 from harpia.services.vehicle.wind import WindConfig
 from pymavlink.dialects.v20 import common as mav
@@ -62,6 +80,8 @@ class Bridge:
         self.mode: FlightMode = "landed"
         self.link_was_up = False
         link.on_status = self.status
+        link.on_photo = self.photo
+        link.on_sprayer = self.sprayer
 
     # ---- publishing ----
 
@@ -95,6 +115,19 @@ class Bridge:
             self.publish(TELEMETRY, VehicleEvent(kind=cast(EventKind, kind), text=text.split(": ", 1)[-1]))
         else:
             self.publish(TELEMETRY, VehicleEvent(kind="info", text=text))
+
+    def photo(self, p: Photo) -> None:
+        self.publish(TELEMETRY, p)
+
+    def sprayer(self, on: bool) -> None:
+        """The pump switched: a sample on the sprayed side (after on, before off), where the vehicle
+        reported itself with the switch, so that the swath ends where it did (as the simulator)."""
+        s = self.mirror
+        if on:
+            s.sprayer_on = True
+        if self.link.positions:
+            self.telemetry()
+        s.sprayer_on = on
 
     def pump(self, timeout: float) -> None:
         self.link.pump(timeout)
@@ -195,24 +228,58 @@ class Bridge:
             return self.wait(lambda: s.battery_pct >= target - 0.5, 3 * need + 60, "recharge")
         if isinstance(activity, Ground):  # refill, clean: the crew's work at the base, on the vehicle's clock
             t_end = link.t + activity.left / 10.0
-            return self.wait(lambda: link.t >= t_end, activity.left / 10.0 + 30, type(cmd).__name__)
+            res = self.wait(lambda: link.t >= t_end, activity.left / 10.0 + 30, type(cmd).__name__)
+            return self.crew(cmd) if res[0] else res
         return (True, "")
+
+    def crew(self, cmd: Any) -> Result:
+        """Tell a vehicle that measures its tank what the crew did (the litres are then its own
+        report, and must not read empty after a refill); to others, nothing (the crew fills the
+        real tank, and the bridge's bookkeeping follows)."""
+        if not self.link.tank_reported or not isinstance(cmd, RefillTank | CleanCamera):
+            return (True, "")
+        litres = self.mirror.profile.tank.capacity_l if isinstance(cmd, RefillTank) else -1.0
+        clean = 1.0 if isinstance(cmd, CleanCamera) else 0.0
+        r = self.link.command(MAV_CMD_GROUND_CREW, litres, clean)
+        if r != mav.MAV_RESULT_ACCEPTED:
+            return (False, f"the vehicle did not take the ground crew's report (MAV_RESULT {r})")
+        return (True, "")
+
+    def payload_items(self, cmd: FlyRoute, on: bool) -> list[Item]:
+        if cmd.task == "survey":
+            # param3 = 1: a photo at once, where the working stretch starts (payload.py does the same)
+            prm = (cmd.trigger_m, 0.0, 1.0, 0.0) if on else (0.0, 0.0, 0.0, 0.0)
+            return [(mav.MAV_CMD_DO_SET_CAM_TRIGG_DIST, REL, prm, 0.0, 0.0, 0.0)]
+        pwm = float(PUMP_ON_PWM if on else PUMP_OFF_PWM)
+        return [(mav.MAV_CMD_DO_SET_SERVO, REL, (float(SPRAY_SERVO), pwm, 0.0, 0.0), 0.0, 0.0, 0.0)]
+
+    def payload_off(self) -> None:
+        """After a route that did not end: no camera or pump left running into the next command."""
+        if self.link.up():
+            self.link.command(mav.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 0.0)
+            self.link.command(mav.MAV_CMD_DO_SET_SERVO, float(SPRAY_SERVO), float(PUMP_OFF_PWM))
 
     def route(self, cmd: FlyRoute | ReturnToBase) -> Result:
         link, s = self.link, self.mirror
         items: list[Item] = [(mav.MAV_CMD_DO_CHANGE_SPEED, REL, (1.0, cmd.speed_mps, -1.0, 0.0), 0.0, 0.0, 0.0)]
-        spray = isinstance(cmd, FlyRoute) and cmd.task == "spray"
+        payload = isinstance(cmd, FlyRoute) and (cmd.task == "spray" or (cmd.task == "survey" and cmd.trigger_m > 0.0))
         alt = cmd.alt_m if isinstance(cmd, FlyRoute) else max(s.body.pz, 1.0)
-        if spray:
-            items.append((mav.MAV_CMD_DO_SET_SERVO, REL, (float(SPRAY_SERVO), 1900.0, 0.0, 0.0), 0.0, 0.0, 0.0))
-        for w in cmd.waypoints:
+        working = cmd.working if isinstance(cmd, FlyRoute) else []
+        n, on, last_nav = len(cmd.waypoints), False, 0
+        for i, w in enumerate(cmd.waypoints):
             items.append((mav.MAV_CMD_NAV_WAYPOINT, REL, (0.0, 0.0, 0.0, float("nan")), w.lat, w.lon, alt))
+            last_nav = len(items) - 1
+            # Segment i runs from waypoint i to i + 1 (the leg to waypoint 0 never works): the
+            # switch goes right after the waypoint that starts or ends a working stretch.
+            want = payload and i < n - 1 and (not working or (i < len(working) and working[i]))
+            if want != on and isinstance(cmd, FlyRoute):
+                items += self.payload_items(cmd, want)
+                on = want
         if isinstance(cmd, ReturnToBase):
             blon, blat = s.fmap.to_wgs84(*s.fmap.bases[cmd.base])
             items.append((mav.MAV_CMD_NAV_LAND, REL, (0.0, 0.0, 0.0, float("nan")), blat, blon, 0.0))
-        last_nav = len(items) - 1
-        if spray:
-            items.append((mav.MAV_CMD_DO_SET_SERVO, REL, (float(SPRAY_SERVO), 1100.0, 0.0, 0.0), 0.0, 0.0, 0.0))
+            last_nav = len(items) - 1
+        link.spray_l_per_m = cmd.spray_l_per_m if isinstance(cmd, FlyRoute) and cmd.task == "spray" else 0.0
         err = link.upload(items)
         if err:
             return (False, err)
@@ -237,6 +304,10 @@ class Bridge:
                 res = self.wait(lambda: not s.airborne, 120, "landing at the base")
         else:
             res = self.wait(lambda: last_nav in link.reached, budget, "route")
+            if res[0] and payload:  # the pump's switch-off report follows the last waypoint's
+                res = self.wait(lambda: not s.sprayer_on, 30, "sprayer off")
+            elif payload:
+                self.payload_off()
         self.mode = "hold"
         return res
 

@@ -2,8 +2,16 @@
 ArduPilot) and drives it through the standard microservices (command, mission upload).
 
 `VehicleLink.pump()` reads what arrived and updates a mirror `Sim` (position, velocity, battery,
-armed, airborne), so that the mesh side can reuse the simulator's checks and telemetry fields.
-Nothing here blocks longer than the timeout it is given; a silent link is reported, not fatal.
+armed, airborne, payload), so that the mesh side can reuse the simulator's checks and telemetry
+fields. Nothing here blocks longer than the timeout it is given; a silent link is reported, not
+fatal.
+
+The payload as autopilots report it: each photo is a CAMERA_FEEDBACK (ArduPilot: where, how
+high, yaw) or, from a vehicle that never sends one, a CAMERA_TRIGGER (PX4: only a time and a
+sequence number; the photo is placed where the vehicle last reported itself). The pump is the
+PWM of SPRAY_SERVO in SERVO_OUTPUT_RAW (> 1500: on). The tank is the vehicle's NAMED_VALUE_FLOAT
+TANK_L when it sends one (`harpia sim`); else the bridge spends the route's litres per metre
+between position reports while the pump runs, as the mesh simulator does.
 """
 
 from __future__ import annotations
@@ -14,8 +22,9 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+from harpia.schemas.telemetry import Photo
 from harpia.services.vehicle import battery
-from harpia.services.vehicle.mavlink_common import Log, Reader
+from harpia.services.vehicle.mavlink_common import SPRAY_SERVO, TANK_VALUE, Log, Reader
 from harpia.services.vehicle.simulator import Sim
 from pymavlink.dialects.v20 import common as mav
 
@@ -53,6 +62,13 @@ class VehicleLink:
         self.sys_mv = 0
         self.remaining = -1
         self.last_beat = 0.0
+        self.on_photo: Callable[[Photo], None] | None = None
+        # Called on a pump switch with the new state, the mirror's sprayer_on still the old one
+        # (the bridge samples the sprayed side); without it the mirror is just updated.
+        self.on_sprayer: Callable[[bool], None] | None = None
+        self.tank_reported = False  # the vehicle sends TANK_VALUE: it is the tank's truth
+        self.feedback_seen = False  # the vehicle sends CAMERA_FEEDBACK: CAMERA_TRIGGER is a duplicate
+        self.spray_l_per_m = 0.0  # the route's dose, for the tank estimate without TANK_VALUE
 
     # ---- reading ----
 
@@ -98,7 +114,10 @@ class VehicleLink:
             b = s.body
             x, y = s.fmap.to_local(msg.lon / 1e7, msg.lat / 1e7)
             if self.positions:
-                s.odometer_m += math.hypot(x - b.px, y - b.py)
+                moved = math.hypot(x - b.px, y - b.py)
+                s.odometer_m += moved
+                if s.sprayer_on and not self.tank_reported:
+                    self.set_tank(s.tank_l - self.spray_l_per_m * moved)
             b.px, b.py, b.pz = x, y, msg.relative_alt / 1000.0
             b.vx, b.vy, b.vz = msg.vy / 100.0, msg.vx / 100.0, -msg.vz / 100.0  # NED -> ENU
             self.positions += 1
@@ -124,7 +143,37 @@ class VehicleLink:
             self.mission_msgs.append(msg)
         elif t == "STATUSTEXT" and self.on_status is not None:
             self.on_status(msg.text)
+        elif t == "NAMED_VALUE_FLOAT" and msg.name == TANK_VALUE:
+            self.tank_reported = True
+            self.set_tank(msg.value)
+        elif t == "SERVO_OUTPUT_RAW" and msg.port == 0:
+            pwm = getattr(msg, f"servo{SPRAY_SERVO}_raw", 0)  # a MAVLink 2 extension field
+            on = pwm > 1500
+            if on != s.sprayer_on:
+                if self.on_sprayer is not None:
+                    self.on_sprayer(on)
+                s.sprayer_on = on
+        elif t == "CAMERA_FEEDBACK":
+            self.feedback_seen = True
+            lon, lat, hdg = msg.lng / 1e7, msg.lat / 1e7, round(msg.yaw % 360.0, 3)  # float32 fields
+            self.photo(Photo(index=msg.img_idx, lon=lon, lat=lat, alt_m=round(msg.alt_rel, 3), heading_deg=hdg))
+        elif t == "CAMERA_TRIGGER" and not self.feedback_seen:
+            b = s.body
+            lon, lat = s.fmap.to_wgs84(b.px, b.py)
+            heading = round(math.degrees(math.atan2(b.vx, b.vy)) % 360.0, 3)
+            self.photo(Photo(index=msg.seq, lon=lon, lat=lat, alt_m=round(max(0.0, b.pz), 3), heading_deg=heading))
         return 1
+
+    def set_tank(self, litres: float) -> None:
+        s = self.mirror
+        s.tank_l = max(0.0, litres) if math.isfinite(litres) else s.tank_l
+        if s.tank_l <= 0.0:
+            s.tank_agent = ""  # empty: no agent left in it (as the mesh simulator's payload says)
+
+    def photo(self, p: Photo) -> None:
+        self.mirror.photos = max(self.mirror.photos, p.index + 1)
+        if self.on_photo is not None:
+            self.on_photo(p)
 
     def battery_pct(self) -> float:
         """The autopilot's integer percentage, refined by the pack voltage through the inverse of

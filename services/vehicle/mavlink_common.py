@@ -22,6 +22,16 @@ from pymavlink.dialects.v20 import common as mav
 
 MAV_CMD_DO_SPRAYER = 216  # ardupilotmega dialect; not in common
 SPRAY_SERVO = 9  # DO_SET_SERVO on this servo drives the sprayer (PWM > 1500: on)
+PUMP_ON_PWM, PUMP_OFF_PWM = 1900, 1100  # what SERVO_OUTPUT_RAW shows on SPRAY_SERVO
+# The tank level, litres: a NAMED_VALUE_FLOAT with this name in `harpia sim`'s streams (a real
+# autopilot has no tank sensor; ArduPilot's sprayer only runs its pump). A vehicle that sends it
+# is the source of truth for the tank; without it the bridge estimates the tank itself.
+TANK_VALUE = "TANK_L"
+# The ground crew's report to the vehicle (MAV_CMD_USER_1, user-defined in MAVLink): param1 =
+# litres in the tank after a refill (< 0: not refilled), param2 = 1 when the camera's lens was
+# cleaned. Accepted only on the ground. The bridge sends it only to a vehicle that reports
+# TANK_VALUE (i.e. `harpia sim`): a real drone's crew fills the real tank.
+MAV_CMD_GROUND_CREW = mav.MAV_CMD_USER_1
 HOME_ALT_M = 0.0  # the maps' ground: altitudes are relative to it
 # Frames accepted for mission items: altitude relative to home, or absolute on a map at 0 m.
 FRAMES = (

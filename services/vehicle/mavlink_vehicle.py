@@ -2,12 +2,22 @@
 microservices. Ticks of the same `Sim` the mesh core uses, paced by the wall clock / speedup.
 
 Supported: HEARTBEAT, SYS_STATUS, BATTERY_STATUS, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE,
-HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT (events); mission upload and
-download with MISSION_ITEM_INT (MISSION_ITEM accepted too), MISSION_CLEAR_ALL, MISSION_SET_CURRENT;
-COMMAND_LONG / COMMAND_INT: COMPONENT_ARM_DISARM, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH,
-MISSION_START, DO_CHANGE_SPEED, DO_REPOSITION (guided go-to), DO_SPRAYER, DO_SET_SERVO (sprayer).
-Mission items: NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_TIME,
-DO_CHANGE_SPEED, DO_SPRAYER, DO_SET_SERVO. Commands for another system id are ignored and logged.
+HOME_POSITION, MISSION_CURRENT, SERVO_OUTPUT_RAW (the pump on SPRAY_SERVO), NAMED_VALUE_FLOAT
+TANK_L (litres in the tank), MISSION_ITEM_REACHED, STATUSTEXT (events), CAMERA_FEEDBACK and
+CAMERA_TRIGGER (each photo); mission upload and download with MISSION_ITEM_INT (MISSION_ITEM
+accepted too), MISSION_CLEAR_ALL, MISSION_SET_CURRENT; COMMAND_LONG / COMMAND_INT:
+COMPONENT_ARM_DISARM, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, MISSION_START, DO_CHANGE_SPEED,
+DO_REPOSITION (guided go-to), DO_SPRAYER, DO_SET_SERVO (sprayer), DO_SET_CAM_TRIGG_DIST, and
+MAV_CMD_GROUND_CREW (mavlink_common: refilled tank, cleaned lens). Mission items: NAV_WAYPOINT,
+NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_TIME, DO_CHANGE_SPEED, DO_SPRAYER,
+DO_SET_SERVO, DO_SET_CAM_TRIGG_DIST. Commands for another system id are ignored and logged.
+
+The payload, per tick of the step loop (the mesh simulator's `Payload` is per FlyRoute and does
+not fit a mission of single go-tos): with a trigger distance set and airborne, the camera fires
+every trigger distance flown (a dirty lens takes none, as in payload.py); the pump runs while the
+sprayer is commanded on, the vehicle airborne and the tank not empty. A pump switch sends the
+streams at once, position first, so that a ground station sees where the swath starts and ends.
+A failsafe or a failed mission item stops the payload, as the mesh simulator's route does.
 """
 
 from __future__ import annotations
@@ -20,13 +30,25 @@ from typing import Any
 from harpia.schemas.telemetry import GeofenceViolation, VehicleEvent
 from harpia.services.mesh.signals import StopOnSignal
 from harpia.services.vehicle.dynamics import Reference
-from harpia.services.vehicle.mavlink_common import FRAMES, MAV_CMD_DO_SPRAYER, SPRAY_SERVO, Log, Reader
+from harpia.services.vehicle.mavlink_common import (
+    FRAMES,
+    HOME_ALT_M,
+    MAV_CMD_DO_SPRAYER,
+    MAV_CMD_GROUND_CREW,
+    PUMP_OFF_PWM,
+    PUMP_ON_PWM,
+    SPRAY_SERVO,
+    TANK_VALUE,
+    Log,
+    Reader,
+)
 from harpia.services.vehicle.simulator import FAILSAFE_PCT, TICKS_PER_S, Activity, Fly, Result, Sim
 from pymavlink.dialects.v20 import common as mav
 
 MODES = ("landed", "takeoff", "hold", "mission", "guided", "rtl", "land", "failsafe")  # custom_mode index
 UPLOAD_RETRY_S = 1.0
 UPLOAD_RETRIES = 5
+YAW_MIN_MPS = 0.5  # below this ground speed the heading keeps its last value (hovering, settling)
 NAV_CMDS = (
     mav.MAV_CMD_NAV_WAYPOINT,
     mav.MAV_CMD_NAV_TAKEOFF,
@@ -79,8 +101,16 @@ class MavVehicle:
         self.running = False  # executing the mission
         self.item_running: int | None = None
         self.speed = sim.profile.cruise_speed_mps
-        self.spraying = False
-        self.spray_s = 0.0  # simulated seconds spent spraying, reported on events
+        self.spraying = False  # commanded (DO_SPRAYER / DO_SET_SERVO); the pump is sim.sprayer_on
+        tank = sim.profile.tank
+        # Like ArduPilot's sprayer, whose pump rate follows the ground speed to keep the dose per
+        # area: the litres per metre flown are the profile's rate over the boom's swath (l/ha x m /
+        # 10 000 m^2/ha). A goal's own rate_l_ha is not told to the vehicle (MAVLink has no command
+        # for it; ArduPilot sets it by parameter), so the mesh's litres may differ by that ratio.
+        self.dose_l_per_m = tank.rate_l_ha * tank.swath_m / 10_000.0
+        self.trigger_m = 0.0  # DO_SET_CAM_TRIGG_DIST; 0: not triggered by distance
+        self.since_m = 0.0  # flown since the last photo
+        self.yaw_deg = 0.0  # heading of the camera's top edge: of the ground velocity, kept when slow
         self.home = (sim.body.px, sim.body.py)
         self.ignored = 0
 
@@ -123,9 +153,11 @@ class MavVehicle:
             sim.start(
                 Fly(Reference([(b.px, b.py, b.pz)], [], sim.profile.max_accel_mps2 * 0.5), "hold", hold_ticks=10**12)
             )
+        odo, aborted = sim.odometer_m, sim.abort
         res = sim.tick()
-        if self.spraying and sim.airborne:
-            self.spray_s += 1.0 / TICKS_PER_S
+        if sim.abort and not aborted:  # a failsafe took over: the payload stops with the route
+            self.payload_off()
+        self.payload_tick(sim.odometer_m - odo)
         for _, msg in sim.take():
             if isinstance(msg, VehicleEvent):
                 sev = mav.MAV_SEVERITY_CRITICAL if msg.kind in ("failsafe", "fault") else mav.MAV_SEVERITY_INFO
@@ -140,6 +172,70 @@ class MavVehicle:
 
     def start(self, activity: Activity) -> None:
         self.sim.start(activity)
+
+    # ---- payload ----
+
+    def payload_tick(self, moved_m: float) -> None:
+        """The metres of this tick: the tank spent by the pump, the camera's distance trigger."""
+        sim, b = self.sim, self.sim.body
+        if math.hypot(b.vx, b.vy) > YAW_MIN_MPS:
+            self.yaw_deg = math.degrees(math.atan2(b.vx, b.vy)) % 360.0
+        if sim.sprayer_on:
+            sim.tank_l = max(0.0, sim.tank_l - self.dose_l_per_m * moved_m)
+            sim.camera_clean = False  # spray drift on the lens, as on the mesh simulator
+        self.update_pump()
+        if self.trigger_m > 0.0 and sim.airborne:
+            self.since_m += moved_m
+            if self.since_m >= self.trigger_m:
+                self.shoot()
+
+    def set_trigger(self, dist_m: float, now: float) -> bool:
+        """DO_SET_CAM_TRIGG_DIST: param1 the distance (0 stops), param3 = 1 fires once at once."""
+        if not (math.isfinite(dist_m) and dist_m >= 0.0):
+            return False
+        self.trigger_m, self.since_m = dist_m, 0.0
+        if now >= 0.5 and self.sim.airborne:
+            self.shoot()
+        return True
+
+    def shoot(self) -> None:
+        sim, b = self.sim, self.sim.body
+        self.since_m = 0.0
+        if not sim.camera_clean:  # a dirty lens: the image would be unusable, none is counted
+            return
+        index = sim.photos
+        sim.photos += 1
+        if sim.link_down():
+            return
+        lon, lat = sim.to_wgs84(b.px, b.py)  # where the camera was, as the mesh simulator's Photo
+        t_us = int(sim.t * 1e6)
+        alt = max(0.0, b.pz)
+        focal = sim.profile.camera.focal_mm
+        lat7, lon7 = round(lat * 1e7), round(lon * 1e7)
+        # target_system 0 (a broadcast, as ArduPilot sends it), camera 0, no roll/pitch (a gimbal
+        # holds it nadir), flags 0 (CAMERA_FEEDBACK_PHOTO); completed_captures counts every photo.
+        self.m.camera_feedback_send(
+            t_us, 0, 0, index, lat7, lon7, HOME_ALT_M + alt, alt, 0.0, 0.0, self.yaw_deg, focal, 0, sim.photos
+        )
+        self.m.camera_trigger_send(t_us, index)  # PX4's report of the same shot
+
+    def set_spraying(self, on: bool) -> None:
+        self.spraying = on
+        self.update_pump()
+
+    def update_pump(self) -> None:
+        sim = self.sim
+        if sim.sprayer_on and sim.tank_l <= 0.0:
+            self.statustext(mav.MAV_SEVERITY_INFO, "tank empty: sprayer off")
+        on = self.spraying and sim.airborne and sim.tank_l > 0.0
+        if on != sim.sprayer_on:
+            sim.sprayer_on = on
+            if not sim.telemetry_blocked():
+                self.streams()  # the position, then the pump: where the swath starts or ends
+
+    def payload_off(self) -> None:
+        self.trigger_m = 0.0
+        self.set_spraying(False)
 
     # ---- outgoing ----
 
@@ -172,6 +268,10 @@ class MavVehicle:
         tel = sim.telemetry()  # with GPS noise, if a fault injected it
         tboot = int(sim.t * 1000)
         hdg = int((math.degrees(math.atan2(b.vx, b.vy)) % 360.0) * 100) if math.hypot(b.vx, b.vy) > 0.2 else 65535
+        # The tank first, the pump last: a ground station that samples on a position (the bridge,
+        # which may read a burst in two halves) has the litres of that moment, and one that
+        # samples on a pump switch has the position and litres of the switch.
+        self.m.named_value_float_send(tboot, TANK_VALUE.encode(), sim.tank_l)
         self.m.global_position_int_send(
             tboot,
             round(tel.lat * 1e7),
@@ -213,6 +313,9 @@ class MavVehicle:
             else mav.MISSION_STATE_NOT_STARTED
         )
         self.m.mission_current_send(min(self.current, max(len(self.mission) - 1, 0)), len(self.mission), state)
+        servos = [0] * 16  # 0: channel not used
+        servos[SPRAY_SERVO - 1] = PUMP_ON_PWM if sim.sprayer_on else PUMP_OFF_PWM
+        self.m.servo_output_raw_send((tboot * 1000) % 2**32, 0, *servos)
 
     # ---- incoming ----
 
@@ -304,7 +407,21 @@ class MavVehicle:
         if c in (MAV_CMD_DO_SPRAYER, mav.MAV_CMD_DO_SET_SERVO):
             if c == mav.MAV_CMD_DO_SET_SERVO and int(p[0]) != SPRAY_SERVO:
                 return self.ack(msg, mav.MAV_RESULT_UNSUPPORTED)
-            self.spraying = p[0] >= 0.5 if c == MAV_CMD_DO_SPRAYER else p[1] > 1500
+            self.set_spraying(p[0] >= 0.5 if c == MAV_CMD_DO_SPRAYER else p[1] > 1500)
+            return self.ack(msg, ok)
+        if c == mav.MAV_CMD_DO_SET_CAM_TRIGG_DIST:
+            if not self.set_trigger(p[0], p[2]):
+                return self.ack(msg, denied, f"bad trigger distance {p[0]}")
+            return self.ack(msg, ok)
+        if c == MAV_CMD_GROUND_CREW:
+            if sim.airborne:
+                return self.ack(msg, denied, "airborne")
+            if p[0] >= 0.0:  # NaN compares False: no refill
+                sim.tank_l = min(p[0], sim.profile.tank.capacity_l)
+            if p[1] >= 0.5:
+                sim.camera_clean = True
+            if not sim.telemetry_blocked():
+                self.streams()  # the new level goes out before the ack
             return self.ack(msg, ok)
         if c == mav.MAV_CMD_DO_REPOSITION:
             if p[0] > 0:
@@ -370,6 +487,7 @@ class MavVehicle:
             if not ok:
                 self.running = False
                 self.item_running = None
+                self.payload_off()
                 return
             if not self.sim.link_down():
                 self.m.mission_item_reached_send(self.item_running)
@@ -386,9 +504,12 @@ class MavVehicle:
             if c == mav.MAV_CMD_DO_CHANGE_SPEED:
                 self.set_speed(it.params[1])
             elif c == MAV_CMD_DO_SPRAYER:
-                self.spraying = it.params[0] >= 0.5
+                self.set_spraying(it.params[0] >= 0.5)
             elif c == mav.MAV_CMD_DO_SET_SERVO and int(it.params[0]) == SPRAY_SERVO:
-                self.spraying = it.params[1] > 1500
+                self.set_spraying(it.params[1] > 1500)
+            elif c == mav.MAV_CMD_DO_SET_CAM_TRIGG_DIST:
+                if not self.set_trigger(it.params[0], it.params[2]):
+                    why = f"bad trigger distance {it.params[0]}"
             elif c == mav.MAV_CMD_NAV_TAKEOFF:
                 if not sim.airborne:
                     why = self.takeoff(it.alt if it.alt > 0 else sim.profile.transit_alt_m)
@@ -420,6 +541,7 @@ class MavVehicle:
             if why:
                 self.statustext(mav.MAV_SEVERITY_WARNING, f"mission item {it.seq}: {why}; mission paused")
                 self.running = False
+                self.payload_off()
                 return
             if c in NAV_CMDS and c != mav.MAV_CMD_NAV_TAKEOFF:
                 self.item_running = it.seq

@@ -108,7 +108,7 @@ def test_short_flight_through_the_bridge_with_signing(signed_sim: tuple[int, Pat
             seen += out
         tels = [m for m in seen if isinstance(m, Telemetry)]
         assert tels[-1].mode == "landed" and tels[-1].alt_m == 0.0
-        assert tels[-1].tank_loads == 3 and tels[-1].tank_agent == "A"
+        assert tels[-1].tank_l == 40.0 and tels[-1].tank_agent == "A"  # the refills reached the vehicle too
         assert tels[-1].distance_m > 200 and tels[-1].battery_pct < 100.0
         assert max(m.alt_m for m in tels) > 19.0
         # the same rejections as the simulated vehicle

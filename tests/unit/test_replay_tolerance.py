@@ -71,11 +71,11 @@ def test_discrete_values_stay_exact_in_tolerant_mode() -> None:
 
 def test_a_float_nudged_within_tolerance_passes_and_beyond_fails(golden: Recording) -> None:
     argv = _service_argv(golden)["paths"]
-    within = _edit(golden, "paths/reply", _scale_length(1 + 1e-12), b'"length_m"')
+    within = _edit(golden, "paths/reply", _scale_length(1 + 1e-12), b'"type":"route_reply"')
     assert check_service(within, "paths", argv, "uav1", Tolerance())[1] is None
     _n, exact = check_service(within, "paths", argv, "uav1", None)
     assert exact is not None and exact.field == "$.length_m"
-    beyond = _edit(golden, "paths/reply", _scale_length(1 + 1e-6), b'"length_m"')
+    beyond = _edit(golden, "paths/reply", _scale_length(1 + 1e-6), b'"type":"route_reply"')
     _n, diff = check_service(beyond, "paths", argv, "uav1", Tolerance())
     assert diff is not None and diff.topic == "paths/reply" and diff.field == "$.length_m"
     assert "paths: paths/reply seq" in str(diff)
@@ -85,7 +85,7 @@ def test_a_recording_of_other_versions_switches_to_tolerant_mode_and_says_so(gol
     rec = _copy(golden)
     here = environment()
     rec.metadata[RECORD] = {**here, "numpy": "1.26.0", "shapely": "2.0.1"}
-    nudged = _edit(rec, "paths/reply", _scale_length(1 + 1e-12), b'"length_m"')
+    nudged = _edit(rec, "paths/reply", _scale_length(1 + 1e-12), b'"type":"route_reply"')
     out = io.StringIO()
     assert check_recording(nudged, out=out) == 0, out.getvalue()
     text = out.getvalue()
@@ -102,7 +102,7 @@ def test_a_recording_of_other_versions_switches_to_tolerant_mode_and_says_so(gol
 def test_the_same_environment_compares_exactly(golden: Recording) -> None:
     rec = _copy(golden)
     rec.metadata[RECORD] = environment()
-    nudged = _edit(rec, "paths/reply", _scale_length(1 + 1e-12), b'"length_m"')
+    nudged = _edit(rec, "paths/reply", _scale_length(1 + 1e-12), b'"type":"route_reply"')
     out = io.StringIO()
     assert check_recording(nudged, out=out) == 1
     assert "same environment as the recording: comparing exactly" in out.getvalue()

@@ -40,7 +40,7 @@ from harpia.schemas.sensors import survey_geometry
 from harpia.services.mesh.outpaths import atomic_write_text, parse_check
 from harpia.services.paths import choice, quality
 from harpia.services.paths.cells import is_convex
-from harpia.services.paths.coverage import Pattern, line_spacing, long_side_angle, pattern, pattern_speed
+from harpia.services.paths.coverage import Pattern, line_spacing, long_side_angle, pattern, pattern_speed, ref_accel
 from harpia.services.paths.kinematics import polyline_time_s
 from shapely import affinity
 from shapely.geometry import Polygon
@@ -156,7 +156,7 @@ def measure(field: str, fmap: FarmMap, cm: CollisionModel, region: str, task: st
         return f"{field}: {pat.reason}"
     spacing = line_spacing(DEFAULT_PROFILE, task, spec)  # type: ignore[arg-type]
     speed = pattern_speed(DEFAULT_PROFILE, task, spec)  # type: ignore[arg-type]
-    accel = DEFAULT_PROFILE.max_accel_mps2
+    accel = ref_accel(DEFAULT_PROFILE)
     area = shapely.make_valid(fmap.regions[region].intersection(cm.free))
     start = fmap.location(region)
     best = choice.choose(area, spacing, speed, accel, start)
@@ -276,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         f"shapely {shapely.__version__}, GEOS {'.'.join(map(str, shapely.geos_version))}. Default profile: "
         f"spray swath {DEFAULT_PROFILE.tank.swath_m:g} m at {pattern_speed(DEFAULT_PROFILE, 'spray'):g} m/s, "
         f"survey line spacing {spacing:.1f} m at {pattern_speed(DEFAULT_PROFILE, 'survey'):g} m/s, "
-        f"max acceleration {DEFAULT_PROFILE.max_accel_mps2:g} m/s². How these are computed and what "
+        f"reference acceleration {ref_accel(DEFAULT_PROFILE):g} m/s². How these are computed and what "
         "they mean: [coverage-analysis.md](coverage-analysis.md).",
         "",
         "## Convex fields, spraying",

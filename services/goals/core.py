@@ -22,8 +22,8 @@ from harpia.schemas.goals import Goal, GoalAck, GoalAdd, GoalRemove, MissionSpec
 from harpia.schemas.mission import LogMessage, MissionSummary
 from harpia.schemas.missionfile import check_goal, check_mission
 from harpia.schemas.paths import DistanceReply, DistanceRequest
-from harpia.schemas.sensors import mission_patterns
 from harpia.schemas.planning import DroneState, PlanningProblem
+from harpia.schemas.sensors import mission_patterns
 from harpia.schemas.topics import GOALS_ACCEPTED, LOG, PATHS_REQUEST, PLANNING_PROBLEM
 from harpia.services.mesh.runner import LogLevel, Out
 

@@ -26,9 +26,9 @@ from harpia.schemas.goals import GoalAdd, GoalRemove
 from harpia.schemas.paths import CoverageReply, PlannerName, RouteReply
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
 from harpia.schemas.telemetry import GeofenceViolation, Photo, Telemetry, VehicleEvent
-from harpia.services.mission import covering
 from harpia.schemas.vehicle import CommandAck, CommandDone
 from harpia.services.mesh.runner import StepFn
+from harpia.services.mission import covering
 from harpia.services.mission.dispatch import next_action, on_decision, on_path, on_vehicle
 from harpia.services.mission.plans import on_plan, on_problem, ping, ping_refused
 from harpia.services.mission.state import REPING, MissionState, Out, goal_text, log_msg, working_copy

@@ -13,10 +13,11 @@ from __future__ import annotations
 import math
 from itertools import pairwise
 
+from harpia.schemas import motion
 from harpia.schemas.base import GeoPoint
 from harpia.schemas.geo import FarmMap
 
-CHUNK_M = 400.0  # ~2 min at the original's 3.5 m/s: ~5 % battery at health 1, ~10 % at 0.5
+CHUNK_M = motion.PIECE_M  # the planners count a stop at the end of each piece (schemas/motion.py)
 
 
 def route_length(fmap: FarmMap, wps: list[GeoPoint]) -> float:

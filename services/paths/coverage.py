@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import shapely
+from harpia.schemas import motion
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
@@ -113,14 +114,19 @@ def pattern_speed(profile: DroneProfile, task: Task, spec: PatternSpec | None = 
     return spray_geometry(profile).speed_mps
 
 
+def ref_accel(profile: DroneProfile) -> float:
+    """The acceleration the vehicle's reference point keeps to (schemas/motion.py)."""
+    return profile.max_accel_mps2 * motion.REFERENCE_ACCEL_FRACTION
+
+
 def turn_time_s(pattern: Pattern, profile: DroneProfile, speed_mps: float) -> float:
     """The seconds a pattern's corners cost beyond length / speed (kinematics.py's model)."""
-    return extra_time_s(pattern.points, speed_mps, profile.max_accel_mps2)
+    return extra_time_s(pattern.points, speed_mps, ref_accel(profile))
 
 
 def turn_times_s(pattern: Pattern, profile: DroneProfile, speed_mps: float) -> list[float]:
     """The same, per point of the pattern (they add up to turn_time_s)."""
-    return vertex_extra_s(pattern.points, speed_mps, profile.max_accel_mps2)
+    return vertex_extra_s(pattern.points, speed_mps, ref_accel(profile))
 
 
 def pattern(
@@ -144,7 +150,7 @@ def pattern(
         return NoRoute(f"region {region} lies entirely inside no-fly zones (or their margin)", NAME)
     count = spec.headland if spec is not None else 0
     runs, flown, interior, here = assemble.headland_runs(area, spacing, count, fmap.location(region), cmodel.segment_ok)
-    chosen = choose(interior, spacing, speed, profile.max_accel_mps2, here) if not interior.is_empty else None
+    chosen = choose(interior, spacing, speed, ref_accel(profile), here) if not interior.is_empty else None
     trim = (0.0, 0.0)
     if task == "survey":
         g = survey_geometry(profile, spec_goal(spec), f"region {spec.region}" if spec else "camera")

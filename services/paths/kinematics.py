@@ -2,8 +2,9 @@
 
 The model (smooth, documented in docs/bench/coverage-analysis.md): the drone flies each segment
 at `speed` with a trapezoidal (or, on a short segment, triangular) speed profile at `accel`, and
-passes each vertex no faster than `speed * (1 + cos a) / 2`, where `a` is the heading change at
-that vertex: full speed straight on, half speed through a right angle, a stop on a reversal.
+passes each vertex no faster than the vehicle's reference does (schemas/motion.py: the change of
+velocity at a corner stays below a tenth of a m/s, so a lawnmower's right angles are near stops),
+with `accel` the reference's acceleration (REFERENCE_ACCEL_FRACTION of the profile's maximum).
 Each speed limit is then made reachable from its neighbours (a forward and a backward pass,
 `u' <= sqrt(u^2 + 2 accel L)`), and each segment's time is the exact time of its profile.
 
@@ -18,14 +19,16 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from harpia.schemas import motion
 from harpia.schemas.routing.route import XY
 
 _SAME_POINT_M = 1e-9  # consecutive points closer than this are one point (no heading)
 
 
 def corner_speed(speed: float, cos_turn: float) -> float:
-    """The fastest a vertex with this cosine of heading change is passed."""
-    return speed * (1.0 + max(-1.0, min(1.0, cos_turn))) / 2.0
+    """The fastest a vertex with this cosine of heading change is passed: the vehicle's own
+    rule (schemas/motion.py), so that planned times are flown times."""
+    return motion.corner_speed(speed, speed, cos_turn)
 
 
 def _check(speed: float, accel: float) -> None:

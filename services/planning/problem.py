@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from harpia.schemas import motion
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
@@ -91,6 +92,14 @@ class Instance:
 ABORT_BAND_PCT = 5.0
 
 
+def leg_m(route_m: float, prof: DroneProfile) -> float:
+    """A route's length as the model's distance: the metres at cruise speed that flying it takes,
+    the stops between the pieces the mission flies it in included (schemas/motion.py)."""
+    accel = prof.max_accel_mps2 * motion.REFERENCE_ACCEL_FRACTION
+    stops = (motion.pieces(route_m) - 1) * motion.stop_s(prof.cruise_speed_mps, accel)
+    return route_m + stops * prof.cruise_speed_mps
+
+
 def _alt_change_m(prof: DroneProfile, task_alt_m: float) -> float:
     """The climb to a task's altitude and back, as metres flown at cruise speed."""
     return 2.0 * abs(task_alt_m - prof.transit_alt_m) / prof.climb_speed_mps * prof.cruise_speed_mps
@@ -119,9 +128,10 @@ def instance(p: PlanningProblem) -> Instance:
     dist: dict[tuple[str, str], float] = {}
     names: set[str] = set()
     for row in p.distances:
+        m = leg_m(row.m, p.profile)
         for key in ((row.a, row.b), (row.b, row.a)):
             # Keep the shorter of two rows for one pair: both are valid routes.
-            dist[key] = min(row.m, dist.get(key, row.m))
+            dist[key] = min(m, dist.get(key, m))
         names.update((row.a, row.b))
     bases = tuple(sorted(p.bases)) if p.bases else tuple(sorted(n for n in names if n not in cov and n != HERE))
     start = p.state.at or HERE

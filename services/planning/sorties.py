@@ -22,10 +22,12 @@ import bisect
 import dataclasses
 import math
 
+from harpia.schemas import motion
+from harpia.schemas.drone import DroneProfile
 from harpia.schemas.goals import Goal
 from harpia.schemas.planning import Chunk, PatternCost, Progress
 from harpia.schemas.sensors import pattern_spec, spray_geometry
-from harpia.services.planning.problem import HERE, Instance, Task, goal_task
+from harpia.services.planning.problem import HERE, Instance, Task, goal_task, leg_m
 
 MAX_CHUNKS = 500  # per goal: beyond this the goal is refused (a few hundred sorties is a season)
 SLACK_PCT = 0.01  # battery kept beyond each of the model's margins when cutting
@@ -90,6 +92,12 @@ class _Line:
         )
 
 
+def piece_stops_s(length_m: float, speed: float, prof: DroneProfile) -> float:
+    """The mission flies a route in pieces, each ending at rest: the seconds those stops cost."""
+    accel = prof.max_accel_mps2 * motion.REFERENCE_ACCEL_FRACTION
+    return (motion.pieces(length_m) - 1) * motion.stop_s(speed, accel)
+
+
 def _plus(x: float | None, y: float) -> float | None:
     return None if x is None else x + max(0.0, y)
 
@@ -128,13 +136,17 @@ class _Cutter:
         self.rate, self.v, self.climb = inst.discharge, inst.speed, inst.climb_s
 
     def home(self, m: float) -> float | None:
+        """The model's distance (leg_m) from the pattern point at m to its nearest base."""
         ds = [x for base in self.b.inst.bases if (x := self.line.to(m, base)) is not None]
-        return min(ds) if ds else None
+        return leg_m(min(ds), self.b.inst.problem.profile) if ds else None
 
     def task_m(self, a: float, e: float) -> float:
-        """The chunk's work as metres at cruise speed (the model's survey/spray length)."""
-        turns = self.line.turn_s(e) - self.line.turn_s(a)
-        return (e - a) * self.eq + turns * self.b.inst.problem.profile.cruise_speed_mps + self.alt_m
+        """The chunk's work as metres at cruise speed (the model's survey/spray length): the
+        pattern at its own speed, its turns, the stops between the pieces the mission flies it in,
+        the climb to its altitude and back."""
+        prof = self.b.inst.problem.profile
+        turns = self.line.turn_s(e) - self.line.turn_s(a) + piece_stops_s(e - a, self.line.pc.speed_mps, prof)
+        return (e - a) * self.eq + turns * prof.cruise_speed_mps + self.alt_m
 
     def litres(self, a: float, e: float) -> float:
         return (self.line.working(e) - self.line.working(a)) * self.per_m
@@ -233,7 +245,8 @@ def _split(b: _Build, t: Task, g: Goal, pc: PatternCost, pr: Progress | None) ->
     here = pr is not None and pr.drone_here
     table = b.spray_m if spray else b.survey_m
     if done <= 0.0 and not here:
-        metres = (pc.tour_m * eq) + pc.turn_s * prof.cruise_speed_mps + alt
+        turns = pc.turn_s + piece_stops_s(pc.tour_m, pc.speed_mps, prof)
+        metres = (pc.tour_m * eq) + turns * prof.cruise_speed_mps + alt
         litres = pc.working_m * per_m
         if _one_sortie(inst, t.region, metres, litres):
             table[t.region] = metres
@@ -272,9 +285,9 @@ def _split(b: _Build, t: Task, g: Goal, pc: PatternCost, pr: Progress | None) ->
         b.spray_l[name] = cut.litres(a, e)
         for base in inst.bases:
             if (x := line.to(a, base)) is not None:
-                b.dist[base, name] = x
+                b.dist[base, name] = leg_m(x, prof)
             if (y := line.to(e, base)) is not None:
-                b.dist[name, base] = y
+                b.dist[name, base] = leg_m(y, prof)
         (elon, elat), (xlon, xlat) = line.point(a), line.point(e)
         b.chunks.append(
             Chunk(
@@ -304,7 +317,7 @@ def _here_rows(b: _Build, line: _Line, done: float, region: str) -> None:
     b.start = HERE
     for base in b.inst.bases:
         if (x := line.to(done, base)) is not None:
-            b.dist[HERE, base] = x
+            b.dist[HERE, base] = leg_m(x, b.inst.problem.profile)
     if (x := line.to(done, region)) is not None:
         b.ends.append((region, HERE, x, HERE, math.inf))
 

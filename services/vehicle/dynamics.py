@@ -18,11 +18,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from harpia.schemas.motion import corner_speed
+
 KP = 9.0  # position gain (1/s^2): 3 rad/s
 KD = 6.0  # velocity gain (1/s): critical damping for KP
 GUST_COUPLING = 0.3  # share of each tick's wind change felt as a velocity kick before rejection
 REF_ACCEL_SHARE = 0.5  # the reference uses half the acceleration budget, the rest is for feedback
-CORNER_DV = 0.1  # m/s: the largest instant change of the reference's velocity at a corner
 CREEP_MPS = 0.05
 LAG_SLOW_M = 2.0  # the reference waits for the drone when it lags further than this
 LAG_STOP_M = 6.0
@@ -105,9 +106,7 @@ class Reference:
             cos = max(-1.0, min(1.0, d0[0] * d1[0] + d0[1] * d1[1] + d0[2] * d1[2]))
             # Turning by theta at speed v changes the velocity by 2 v sin(theta/2) at once; keeping
             # that jump below CORNER_DV keeps the overshoot at a corner to about a centimetre.
-            half = math.sin(math.acos(cos) / 2.0)
-            vturn = CORNER_DV / (2.0 * half) if half > 1e-9 else math.inf
-            vend[i] = min(self.speeds[i], self.speeds[i + 1], vturn)
+            vend[i] = corner_speed(self.speeds[i], self.speeds[i + 1], cos)
         for i in range(n - 2, -1, -1):
             vend[i] = min(vend[i], math.sqrt(vend[i + 1] ** 2 + 2.0 * accel * self.lens[i + 1]))
         self.vend = vend

@@ -8,6 +8,7 @@ resumes the pattern from there. Proof of coverage comes from the recording alone
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -62,7 +63,7 @@ def test_a_field_beyond_one_battery_is_flown_in_sorties_and_proven_covered(plain
     rec = read_recording(str(plain["mcap"]))
     plans = [m.message for m in rec.select(["planning/plan"]) if isinstance(m.message, Plan)]
     chunks = plans[0].chunks
-    assert len(chunks) >= 2 and all(a.to_m == b.from_m for a, b in zip(chunks, chunks[1:], strict=False))
+    assert len(chunks) >= 2 and all(a.to_m == b.from_m for a, b in itertools.pairwise(chunks))
     # Every photo is recorded; those whose centre lies in the region (a line's first photo may be
     # taken a few metres before its start, where the drone lags its reference) count for it.
     photos = sum(isinstance(m.message, Photo) for m in rec.select(["vehicle/telemetry"]))

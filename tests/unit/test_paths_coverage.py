@@ -11,6 +11,7 @@ import shapely
 from harpia.schemas.drone import DEFAULT_PROFILE, DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap, load_map, resolve_map
+from harpia.schemas.motion import corner_speed
 from harpia.schemas.planning import PatternSpec
 from harpia.schemas.routing.collision import CollisionModel, collision_model
 from harpia.schemas.routing.route import NoRoute, Route
@@ -22,6 +23,7 @@ from harpia.services.paths.coverage import (
     line_spacing,
     long_side_angle,
     pattern,
+    ref_accel,
     turn_time_s,
     turn_times_s,
 )
@@ -237,8 +239,11 @@ def test_turn_time_counts_the_u_turns() -> None:
     fmap = make_map([shapely.box(500, 500, 550, 550)], [(-690, -690)], regions={"field": region})
     pat = pattern(fmap, "field", "spray", DEFAULT_PROFILE, CollisionModel(fmap, 10.0))
     assert isinstance(pat, Pattern)
-    v, a = DEFAULT_PROFILE.cruise_speed_mps, DEFAULT_PROFILE.max_accel_mps2
+    v, a = DEFAULT_PROFILE.cruise_speed_mps, ref_accel(DEFAULT_PROFILE)
     per = turn_times_s(pat, DEFAULT_PROFILE, v)
     assert sum(per) == pytest.approx(turn_time_s(pat, DEFAULT_PROFILE, v))
-    # Two right angles per U-turn, each passed at v/2: (v/2)^2 / (a v) apiece.
-    assert turn_time_s(pat, DEFAULT_PROFILE, v) == pytest.approx(4 * 2 * (v / 2) ** 2 / (a * v))
+    # Two right angles per U-turn, each passed at the vehicle's corner speed u (schemas/motion.py:
+    # a near stop): braking and speeding up again cost (v - u)^2 / (a v) apiece.
+    u = corner_speed(v, v, 0.0)
+    assert u < 0.1
+    assert turn_time_s(pat, DEFAULT_PROFILE, v) == pytest.approx(4 * 2 * (v - u) ** 2 / (a * v))

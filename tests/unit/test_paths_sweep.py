@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from harpia.schemas.motion import corner_speed
 from harpia.services.paths import cells, choice, kinematics, order, sweep
 from harpia.services.paths.coverage import long_side_angle
 from shapely import affinity
@@ -28,15 +29,22 @@ def test_straight_line_costs_nothing_extra() -> None:
     assert kinematics.extra_time_s([(0, 0), (100, 0), (250, 0)], V, A) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_reversal_is_a_stop_and_a_right_angle_half_speed() -> None:
-    # Stopping and starting again costs v/a over flying through (v/2a each way).
-    assert kinematics.extra_time_s([(0, 0), (100, 0), (0, 0)], V, A) == pytest.approx(V / A)
-    # Through a right angle at v/2: (v - v/2)^2 / (a v) in all.
-    assert kinematics.extra_time_s([(0, 0), (100, 0), (100, 100)], V, A) == pytest.approx((V / 2) ** 2 / (A * V))
+def test_reversal_is_a_stop_and_a_right_angle_nearly_one() -> None:
+    # A reversal is passed at CORNER_DV / 2 (a near stop): braking and starting again cost
+    # (v - w)^2 / (a v) over flying through, v/a for a full stop.
+    w = corner_speed(V, V, -1.0)
+    assert w == pytest.approx(0.05)
+    assert kinematics.extra_time_s([(0, 0), (100, 0), (0, 0)], V, A) == pytest.approx((V - w) ** 2 / (A * V))
+    # Through a right angle at the vehicle's corner speed u (schemas/motion.py), as the
+    # simulator's reference does: (v - u)^2 / (a v) in all.
+    u = corner_speed(V, V, 0.0)
+    assert 0.0 < u < 0.1
+    assert kinematics.extra_time_s([(0, 0), (100, 0), (100, 100)], V, A) == pytest.approx((V - u) ** 2 / (A * V))
     # Too short to brake from cruise speed: it enters as fast as it can stop in 1 m, and leaves
     # as fast as it can reach in 1 m, each taking sqrt(2 / a).
     t = kinematics.polyline_time_s([(0, 0), (1, 0), (0, 0)], V, A)
-    assert t == pytest.approx(2 * math.sqrt(2 / A))
+    # (as if it stopped there: the reversal's 0.05 m/s shaves ~2 %)
+    assert t == pytest.approx(2 * math.sqrt(2 / A), rel=0.03) and t < 2 * math.sqrt(2 / A)
     with pytest.raises(ValueError):
         kinematics.polyline_time_s([(0, 0), (1, 0)], 0.0, A)
 
@@ -82,7 +90,7 @@ def test_long_side_is_not_always_fastest() -> None:
     best = choice.choose(field, S, V, A, (0.0, 0.0))
     long_side = choice.evaluate(field, 0.0, S, V, A, (0.0, 0.0))
     assert best.angle == pytest.approx(math.pi / 2)
-    assert best.time_s < long_side.time_s - 10.0
+    assert best.time_s < long_side.time_s - 5.0  # ~6 s with the vehicle's near-stop corners
 
 
 def test_thin_field_is_swept_along_its_length() -> None:

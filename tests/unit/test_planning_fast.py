@@ -7,7 +7,7 @@ from harpia.bench.synthetic import generated_problem, line_problem
 from harpia.schemas.goals import Goal
 from harpia.schemas.planning import Distance, DroneState, Plan, PlanFailure, PlanningProblem
 from harpia.services.planning import fast
-from harpia.services.planning.problem import instance
+from harpia.services.planning.problem import instance, leg_m
 from harpia.services.planning.runtime import solve
 
 XS = {"base_1": 0.0, "region_1": 1000.0, "region_2": 2000.0, "region_3": 2600.0, "base_2": 3000.0}
@@ -164,7 +164,8 @@ def test_distance_rows_are_symmetric_and_the_shorter_wins() -> None:
             "distances": [*p.distances, Distance(a="region_1", b="base_1", m=800.0)],
         }
     )
-    assert instance(p2).d("base_1", "region_1") == 800.0
+    # As the model's distance: 800 m flown in two pieces, with a stop between (schemas/motion.py).
+    assert instance(p2).d("base_1", "region_1") == leg_m(800.0, p.profile) > 800.0
 
 
 def test_unknown_start_location_is_bad_input() -> None:

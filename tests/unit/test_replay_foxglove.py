@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 from typing import Any
@@ -127,7 +128,7 @@ def test_track_keeps_the_corners_of_a_lawnmower() -> None:
     d = fx.FoxgloveDeriver()
     pts = [(0, 0), (100, 0), (100, 20), (0, 20)]  # metres east, north: out, over, back
     t = 0
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+    for (x0, y0), (x1, y1) in itertools.pairwise(pts):
         for k in range(10):
             x, y = x0 + (x1 - x0) * k / 10, y0 + (y1 - y0) * k / 10
             d.on_message(tel(t / 10, lon=-47.9 + x / 103_000.0, lat=-22.0 + y / 111_320.0), t * 10**8)

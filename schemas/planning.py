@@ -164,6 +164,7 @@ class PlanFailure(Message, frozen=True, kw_only=True, tag="plan_failure"):
     reason: str
     planner: str = ""
     goals: list[Goal] = []  # kind "infeasible": the goals that cannot be done at all (the rest may)
+    reasons: list[str] = []  # the same order: why each of them cannot
     wall_plan_time_s: NonNeg = 0.0
 
 

@@ -65,12 +65,13 @@ def on_plan(s: MissionState, m: Plan | PlanFailure, now: float, out: Out) -> Non
             finish(s, "infeasible", m.reason, out)
             return
         drop = [g for g in m.goals if g in s.goals]
+        why = dict(zip(m.goals, m.reasons, strict=False)) if len(m.reasons) == len(m.goals) else {}
         if m.kind == "infeasible" and drop:
             # The battery is weaker than planned at take-off: go on without what it cannot do.
             for g in drop:
                 s.goals.remove(g)
                 s.dropped.append(g)
-                s.dropped_why.append(m.reason)
+                s.dropped_why.append(why.get(g, m.reason))
             out.append(log_msg("warning", f"goals dropped ({m.reason}): {', '.join(goal_name(g) for g in drop)}"))
             request_replan(s, f"goals dropped: {m.reason}", s.rate_est or None, out)
             return

@@ -47,15 +47,19 @@ def request_replan(s: MissionState, reason: str, discharge: float | None, out: O
         tank_l=t.tank_l,
         camera_clean=t.camera_clean,
     )
-    mission = msgspec.structs.replace(
-        s.problem.mission, goals=list(s.goals) or list(s.achieved) or s.problem.mission.goals
-    )
+    goals, done = list(s.goals), [g for g in s.achieved if g in s.goals]
+    if not goals:
+        # Nothing left to do (every goal removed or dropped): a mission needs a goal, so give it
+        # ones already settled, all marked achieved, and the plan is the way to the end base.
+        goals = list(s.achieved) or list(s.dropped) or list(s.problem.mission.goals)
+        done = list(goals)
+    mission = msgspec.structs.replace(s.problem.mission, goals=goals)
     prob = msgspec.structs.replace(
         s.problem,
         problem_id=pid,
         mission=mission,
         state=state,
-        achieved=[g for g in s.achieved if g in s.goals],
+        achieved=done,
         discharge_pct_s=discharge if discharge else s.problem.discharge_pct_s,
         progress=prog,
         reason=reason,

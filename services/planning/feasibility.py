@@ -76,6 +76,18 @@ def _from_start(inst: Instance, t: Task) -> bool:
     )
 
 
+def _task_reason(inst: Instance, t: Task, bases: list[str]) -> str:
+    """Why goal (or sortie) t cannot be done on its own from any reachable base ('' if it can)."""
+    if _from_start(inst, t):
+        return ""
+    need, reach = need_pct(inst, t, bases)
+    if reach > 100.0:
+        return f"{t.goal.region} is beyond range even from the nearest base"
+    if need > 100.0:
+        return f"{t.goal.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
+    return ""
+
+
 def infeasible_reason(inst: Instance) -> str:
     """'' when no goal is ruled out; else one line naming the first goal that cannot be done."""
     bases = reachable_bases(inst)
@@ -86,25 +98,20 @@ def infeasible_reason(inst: Instance) -> str:
     for _, why in inst.unsplittable:
         return why
     for t in inst.tasks:
-        if _from_start(inst, t):
-            continue
-        need, reach = need_pct(inst, t, bases)
-        if reach > 100.0:
-            return f"{t.goal.region} is beyond range even from the nearest base"
-        if need > 100.0:
-            return f"{t.goal.region}: {_goal_label(t)} needs {need:.0f} % battery from the nearest base at this health"
+        why = _task_reason(inst, t, bases)
+        if why:
+            return why
     return ""
 
 
-def infeasible_tasks(inst: Instance) -> list[Task]:
-    """Every goal that cannot be done on its own from any reachable base (in mission order), so
-    that a mission can go on without them when the battery turns out weaker than planned."""
+def infeasible_tasks(inst: Instance) -> list[tuple[Task, str]]:
+    """Every goal that cannot be done on its own from any reachable base (in mission order), each
+    with its own reason, so that a mission can go on without them when the battery turns out
+    weaker than planned and say why of each."""
     bases = reachable_bases(inst)
-    out: list[Task] = [t for t, _ in inst.unsplittable]
+    out: list[tuple[Task, str]] = list(inst.unsplittable)
     for t in inst.tasks:
-        if _from_start(inst, t):
-            continue
-        need, reach = need_pct(inst, t, bases)
-        if (reach > 100.0 or need > 100.0) and t.goal not in out:
-            out.append(t.goal)
+        why = _task_reason(inst, t, bases)
+        if why and all(t.goal != g for g, _ in out):
+            out.append((t.goal, why))
     return out

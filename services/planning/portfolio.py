@@ -127,12 +127,14 @@ def solve(
         return PlanFailure(problem_id=pid, kind="invalid_input", reason=str(e))
     why = infeasible_reason(inst)
     if why:
+        bad = infeasible_tasks(inst)
         return PlanFailure(
             problem_id=pid,
             kind="infeasible",
             reason=why,
             planner="feasibility",
-            goals=[task_goal(t, inst) for t in infeasible_tasks(inst)],
+            goals=[task_goal(t, inst) for t, _ in bad],
+            reasons=[why for _, why in bad],
         )
     if engine in ("tamer", "kairos"):
         return _external(problem, inst, engines, engine, time_cap_s, fallback=False)

@@ -263,7 +263,7 @@ def _split(b: _Build, t: Task, g: Goal, pc: PatternCost, pr: Progress | None) ->
             what = "take_image" if t.kind == "take_image" else f"pulverize_region ({t.agent})"
             need = cut.need_pct(a)
             b.unsplittable.append(
-                (t, f"{t.region}: {what}: even a sortie to its pattern's point at {a:.0f} m needs {need:.0f} % battery")
+                (t, f"{t.region}: {what}: even a sortie to its pattern's point at {a:.0f} m needs {need:.1f} % battery")
             )
             return
         if len(cuts) >= MAX_CHUNKS:

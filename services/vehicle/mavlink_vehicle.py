@@ -178,7 +178,10 @@ class MavVehicle:
     def payload_tick(self, moved_m: float) -> None:
         """The metres of this tick: the tank spent by the pump, the camera's distance trigger."""
         sim, b = self.sim, self.sim.body
-        if math.hypot(b.vx, b.vy) > YAW_MIN_MPS:
+        line = sim.activity.heading_deg() if isinstance(sim.activity, Fly) else None
+        if line is not None:
+            self.yaw_deg = line  # the leg being flown: see Fly.heading_deg
+        elif math.hypot(b.vx, b.vy) > YAW_MIN_MPS:
             self.yaw_deg = math.degrees(math.atan2(b.vx, b.vy)) % 360.0
         if sim.sprayer_on:
             sim.tank_l = max(0.0, sim.tank_l - self.dose_l_per_m * moved_m)

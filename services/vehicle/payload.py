@@ -50,7 +50,9 @@ class Payload:
     def working(self, seg: int) -> bool:
         return 0 <= seg < len(self.flags) and self.flags[seg]
 
-    def tick(self, sim: Sim, seg: int, moved_m: float) -> None:
+    def tick(self, sim: Sim, seg: int, moved_m: float, line_deg: float | None = None) -> None:
+        """One tick on reference segment `seg` after `moved_m` metres; `line_deg`: the heading of
+        the line flown (photos are framed along it, not along the velocity out of a turn)."""
         on = self.working(seg)
         if self.kind == "spray":
             was = sim.sprayer_on
@@ -71,11 +73,15 @@ class Payload:
             self.since_m = 0.0
             b = sim.body
             lon, lat = sim.to_wgs84(b.px, b.py)
-            heading = math.degrees(math.atan2(b.vx, b.vy)) % 360.0
+            heading = line_deg if line_deg is not None else math.degrees(math.atan2(b.vx, b.vy)) % 360.0
             sim.emit(
                 VEHICLE_TELEMETRY,
                 Photo(
-                    index=sim.photos, lon=lon, lat=lat, alt_m=round(max(0.0, b.pz), 3), heading_deg=round(heading, 3)
+                    index=sim.photos,
+                    lon=lon,
+                    lat=lat,
+                    alt_m=round(max(0.0, b.pz), 3),
+                    heading_deg=round(heading, 3) % 360.0,
                 ),
             )
             sim.photos += 1

@@ -110,7 +110,7 @@ class Fly(Activity):
         sim.fly_tick(ux, uy, uz, gust)
         if self.payload is not None:
             if sim.activity is self:
-                self.payload.tick(sim, self.ref.i, sim.odometer_m - odo)
+                self.payload.tick(sim, self.ref.i, sim.odometer_m - odo, self.heading_deg())
             else:  # a failsafe took over: the payload stops with the route
                 self.payload.stop(sim)
         sim.reached.extend(self.ref.reached())
@@ -136,6 +136,18 @@ class Fly(Activity):
         if self.settle >= SETTLE_MAX_TICKS:
             return (False, "could not reach the last waypoint (wind beyond the drone's speed)")
         return None
+
+    def heading_deg(self) -> float | None:
+        """The heading of the reference's current segment (degrees clockwise from north), None
+        on a vertical or empty one. A camera frames along the line it is flown on: the drone's
+        velocity still points out of the last turn when a line's first photo is taken."""
+        r = self.ref
+        if not 0 <= r.i < len(r.dirs):
+            return None
+        dx, dy, _ = r.dirs[r.i]
+        if math.hypot(dx, dy) < 0.5:
+            return None
+        return math.degrees(math.atan2(dx, dy)) % 360.0
 
     def _finish(self, sim: Sim) -> Result:
         if self.payload is not None:

@@ -77,6 +77,23 @@ def test_a_pattern_flown_without_proof_of_coverage_is_not_achieved() -> None:
     assert "covered 0.0 % < 99 %" in d.s.dropped_why[0]
 
 
+def test_each_dropped_goal_keeps_its_own_reason_and_nothing_left_flies_home() -> None:
+    d = Driver()
+    goals = [Goal(action="take_image", region="region_1"), Goal(action="take_image", region="region_5")]
+    _start(d, goals)
+    plan = _plan("P1", "m.p0", ("go_to", ["base_1", "region_1"]), ("take_image", ["region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    out = d.feed("fault/decision", _decision(q, "replan", reason="x", p_next=0.6, p_plan=0.1, battery_pct=100.0))
+    prob = _only(out, PlanningProblem)
+    why = ["region_1: take_image needs 130 %", "region_5 is beyond range even from the nearest base"]
+    bad = PlanFailure(problem_id=prob.problem_id, kind="infeasible", reason=why[0], goals=goals, reasons=why)
+    prob2 = _only(d.feed("planning/plan", bad), PlanningProblem)
+    assert d.s.dropped_why == why
+    # Every goal gone: the next problem asks only for the way to the end base (nothing to plan),
+    # not for the original goals again.
+    assert set(prob2.mission.goals) == set(goals) and set(prob2.achieved) == set(goals)
+
+
 class Driver:
     def __init__(self) -> None:
         self.step, self.state = make_core(FMAP, DEFAULT_PROFILE)

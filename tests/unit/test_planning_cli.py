@@ -48,7 +48,7 @@ def test_infeasible_mission_exits_3_with_the_reason(tmp_path: Path, capsys: pyte
     err = capsys.readouterr().err
     assert rc == 3
     # The goal cannot be split into sorties either: even the pattern's first point is too far.
-    assert re.search(r"infeasible: region_\d: (take_image|pulverize_region \(B\)).* needs \d+ % battery", err), err
+    assert re.search(r"infeasible: region_\d: (take_image|pulverize_region \(B\)).* needs [\d.]+ % battery", err), err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 

@@ -232,8 +232,12 @@ def test_camera_fires_by_distance_on_working_segments_only() -> None:
     assert [p.index for p in photos] == list(range(len(photos)))
     xs = [d.fmap.to_local(p.lon, p.lat)[0] - d.fmap.bases["base_1"][0] for p in photos]
     assert all(abs(x) < 3.0 or abs(x - 40.0) < 3.0 for x in xs), xs  # none on the connection
+    # Framed along the line flown, the first photo of a line too (the velocity still points out
+    # of the turn there): north on the first line, south on the second.
     north = [p for p, x in zip(photos, xs, strict=True) if abs(x) < 3.0]
-    assert all(abs(p.heading_deg) < 5.0 or abs(p.heading_deg - 360.0) < 5.0 for p in north[1:])
+    south = [p for p, x in zip(photos, xs, strict=True) if abs(x - 40.0) < 3.0]
+    assert north and all(p.heading_deg == pytest.approx(0.0, abs=1e-6) for p in north)
+    assert south and all(p.heading_deg == pytest.approx(180.0, abs=1e-6) for p in south)
 
 
 def test_the_sprayer_stops_when_the_tank_runs_dry() -> None:

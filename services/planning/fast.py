@@ -557,6 +557,9 @@ def beam(dom: Domain, start: SearchState, width: int, nearest: int = 0) -> _Node
 # (nearest, width) of the beams run before A* (nearest 0: towards every goal left).
 SMALL_BEAMS = ((0, 6),)
 CHUNKED_BUDGET = 8_000  # A*'s successors when some goal is split into sorties
+# Sorties make the layers deep (one per chunk): a beam of 6 can starve in them (measured: a
+# replan at health 0.7 on the farm with 17 tasks found nothing at width 6, 20,380 s at 24).
+CHUNKED_BEAMS = ((0, 24), (0, 96))
 LARGE_BEAMS = ((5, 24), (0, 24), (0, 96))
 
 
@@ -576,7 +579,8 @@ def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 
     default = CHUNKED_BUDGET if chunked else (60_000 if small else 10_000)
     budget = max_successors if max_successors is not None else default
     best = None
-    for near, w in SMALL_BEAMS if small else LARGE_BEAMS:
+    beams = CHUNKED_BEAMS if chunked and small else (SMALL_BEAMS if small else LARGE_BEAMS)
+    for near, w in beams:
         cand = beam(dom, start, w, near)
         if cand is not None and (best is None or cand.g < best.g):
             best = cand

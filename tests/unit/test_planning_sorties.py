@@ -132,3 +132,22 @@ def test_a_goal_no_sortie_can_reach_is_refused_naming_it() -> None:
 def test_a_goal_that_fits_stays_one_task() -> None:
     inst = instance(problem([SPRAY_6]))
     assert inst.chunks == () and [t.region for t in inst.tasks] == ["region_6"]
+
+
+def test_a_replan_with_many_sorties_left_finds_a_plan() -> None:
+    # Measured in flight (FARM6 at health 0.7, assumed 1.0): at region_8 with 73.6 % and the rate
+    # found 1.5x worse, 17 tasks left (two fields in 6 sorties each); a beam of width 6 found no
+    # plan and the mission aborted.
+    goals = [
+        Goal(action="take_image", region="region_1"),
+        Goal(action="take_image", region="region_3"),
+        Goal(action="pulverize", region="region_9", agent="A"),
+        Goal(action="pulverize", region="region_8", agent="A"),
+        Goal(action="take_image", region="region_10"),
+        Goal(action="take_image", region="region_12"),
+    ]
+    p = problem(goals)
+    lon, lat = farm().to_wgs84(*farm().location("region_8"))
+    st = DroneState(at="region_8", lon=lon, lat=lat, battery_pct=73.6, airborne=True, tank_agent="A", tank_l=40.0)
+    r = plan_of(msgspec.structs.replace(p, state=st, discharge_pct_s=0.0645))
+    assert r.actions[0].name == "pulverize_region" and len(r.chunks) >= 12

@@ -560,6 +560,9 @@ CHUNKED_BUDGET = 8_000  # A*'s successors when some goal is split into sorties
 # Sorties make the layers deep (one per chunk): a beam of 6 can starve in them (measured: a
 # replan at health 0.7 on the farm with 17 tasks found nothing at width 6, 20,380 s at 24).
 CHUNKED_BEAMS = ((0, 24), (0, 96))
+# Beyond this many tasks (a large field sprayed in dozens of sorties) the width-96 beam costs
+# seconds for a fraction of a percent (measured: 81 sorties, 1.8 s for 0.2 % of the makespan).
+DEEP_TASKS = 30
 LARGE_BEAMS = ((5, 24), (0, 24), (0, 96))
 
 
@@ -579,7 +582,9 @@ def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 
     default = CHUNKED_BUDGET if chunked else (60_000 if small else 10_000)
     budget = max_successors if max_successors is not None else default
     best = None
-    beams = CHUNKED_BEAMS if chunked and small else (SMALL_BEAMS if small else LARGE_BEAMS)
+    beams = SMALL_BEAMS if small else LARGE_BEAMS
+    if chunked and small:
+        beams = CHUNKED_BEAMS if len(inst.tasks) <= DEEP_TASKS else CHUNKED_BEAMS[:1]
     for near, w in beams:
         cand = beam(dom, start, w, near)
         if cand is not None and (best is None or cand.g < best.g):

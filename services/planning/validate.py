@@ -9,7 +9,9 @@ engine's durations must agree with the exact ones within DURATION_TOLERANCE_S.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import bisect
+import itertools
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Literal, cast
@@ -113,6 +115,41 @@ class _Validator(TimeTriggeredPlanValidator):  # type: ignore[misc]  # UP ships 
     environment are hash-consed and immutable, so a substitution is a pure function of the
     formula, the parameters and their values: the same grounded expression, looked up instead
     of rebuilt. Everything else (states, effects, condition checks) is the stock validator's."""
+
+    def __init__(self, *args: Any, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self._trace_id = -1
+        self._trace_keys: list[Fraction] = []  # the trace's times, sorted (see _states_in_interval)
+
+    def _states_in_interval(
+        self, trace: dict[Fraction, Any], start: Fraction, end: Fraction | None, open_interval: bool
+    ) -> Iterator[tuple[Fraction, Any]]:
+        """The stock method's answer by bisection over the trace's sorted times.
+
+        The stock one scans the whole trace for every condition of every action: quadratic in the
+        plan's length, 27 s of a 405-action plan of sorties (Fraction comparisons, in Python). The
+        trace only grows, in time order, so its times are kept sorted as they come."""
+        keys = self._keys_of(trace)
+        below = bisect.bisect_left(keys, start)  # keys[:below] < start
+        upto = bisect.bisect_right(keys, start)  # keys[:upto] <= start
+        before = keys[below - 1] if below else Fraction(-1)
+        equal = keys[upto - 1] if upto else Fraction(-1)
+        inside = keys[upto:] if end is None else keys[upto : bisect.bisect_left(keys, end)]
+        if not open_interval:
+            yield before, trace[before]
+        if equal != before and equal != end:
+            yield equal, trace[equal]
+        for x in inside:
+            yield x, trace[x]
+
+    def _keys_of(self, trace: dict[Fraction, Any]) -> list[Fraction]:
+        keys = self._trace_keys
+        if self._trace_id != id(trace) or len(trace) < len(keys):
+            self._trace_id, keys[:] = id(trace), sorted(trace)
+        elif len(trace) > len(keys):
+            for k in itertools.islice(trace, len(keys), None):
+                bisect.insort(keys, k)
+        return keys
 
     def _ground_expression(self, formula: FNode, ai: ActionInstance | None, *more: Any, **kw: Any) -> FNode:
         # A private hook of UP's: should a release call it with more arguments, do as UP does.

@@ -582,7 +582,7 @@ def solve(inst: Instance, max_successors: int | None = None, exact_up_to: int = 
     default = CHUNKED_BUDGET if chunked else (60_000 if small else 10_000)
     budget = max_successors if max_successors is not None else default
     best = None
-    beams = SMALL_BEAMS if small else LARGE_BEAMS
+    beams: tuple[tuple[int, int], ...] = SMALL_BEAMS if small else LARGE_BEAMS
     if chunked and small:
         beams = CHUNKED_BEAMS if len(inst.tasks) <= DEEP_TASKS else CHUNKED_BEAMS[:1]
     for near, w in beams:

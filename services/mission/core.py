@@ -23,7 +23,7 @@ from harpia.schemas.drone import DroneProfile
 from harpia.schemas.fault import FaultDecision
 from harpia.schemas.geo import FarmMap
 from harpia.schemas.goals import GoalAdd, GoalRemove
-from harpia.schemas.paths import CoverageReply, PlannerName, RouteReply
+from harpia.schemas.paths import CoverageReply, DistanceReply, PlannerName, RouteReply
 from harpia.schemas.planning import Plan, PlanFailure, PlanningProblem
 from harpia.schemas.telemetry import GeofenceViolation, Photo, Telemetry, VehicleEvent
 from harpia.schemas.vehicle import CommandAck, CommandDone
@@ -31,6 +31,7 @@ from harpia.services.mesh.runner import StepFn
 from harpia.services.mission import covering
 from harpia.services.mission.dispatch import next_action, on_decision, on_path, on_vehicle
 from harpia.services.mission.plans import on_plan, on_problem, ping, ping_refused
+from harpia.services.mission.replan import on_patterns
 from harpia.services.mission.state import REPING, MissionState, Out, goal_text, log_msg, working_copy
 
 __all__ = ["MissionState", "Out", "make_core", "step"]
@@ -76,6 +77,8 @@ def step(state: MissionState, topic: str, msg: Any, now: float) -> tuple[Mission
         on_decision(s, msg, now, out)
     elif isinstance(msg, RouteReply | CoverageReply):
         on_path(s, msg, out)
+    elif isinstance(msg, DistanceReply):
+        on_patterns(s, msg, out)
     elif isinstance(msg, CommandAck | CommandDone):
         on_vehicle(s, msg, now, out)
     elif isinstance(msg, GoalAdd | GoalRemove):

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import msgspec
 from harpia.schemas.mission import DroppedGoal, MissionSummary, PlannerCount
-from harpia.schemas.paths import RouteRequest
-from harpia.schemas.planning import DroneState
+from harpia.schemas.paths import DistanceReply, DistanceRequest, RouteRequest
+from harpia.schemas.planning import DroneState, PlanningProblem
+from harpia.schemas.sensors import pattern_spec
 from harpia.schemas.topics import MISSION_STATUS, PATHS_REQUEST, PLANNING_PROBLEM
 from harpia.services.mission import covering, progress
 from harpia.services.mission.state import (
@@ -20,6 +21,7 @@ from harpia.services.mission.state import (
     Outcome,
     geo,
     here_geo,
+    log_msg,
     nearest_base,
     next_id,
     status_msg,
@@ -67,11 +69,40 @@ def request_replan(s: MissionState, reason: str, discharge: float | None, out: O
         t=0.0,
         seq=0,
     )
+    # A problem with patterns (the goal manager's, at the start) gets the patterns of goals added
+    # in flight too; one without (hand-made problems) stays as it is.
+    known = {pc.spec for pc in prob.patterns}
+    missing = list(dict.fromkeys(sp for g in goals if (sp := pattern_spec(g)) not in known)) if known else []
+    out.append(status_msg(s, "replanning", reason))
+    if missing:
+        # Goals added in flight: their patterns (stations for sorties) first, from path planning.
+        rid = next_id(s)
+        s.expect_req, s.pending, s.phase = rid, prob, "patterns"
+        names = sorted({sp.region for sp in missing})
+        out.append((PATHS_REQUEST, DistanceRequest(req_id=rid, names=names, patterns=missing)))
+        return
+    _send_problem(s, prob, out)
+
+
+def _send_problem(s: MissionState, prob: PlanningProblem, out: Out) -> None:
     s.problem = prob
-    s.expect_problem = pid
+    s.expect_problem = prob.problem_id
     s.phase = "planning"
     out.append((PLANNING_PROBLEM, prob))
-    out.append(status_msg(s, "replanning", reason))
+
+
+def on_patterns(s: MissionState, r: DistanceReply, out: Out) -> None:
+    """The patterns of goals added in flight: the waiting replan goes to planning with them (or
+    without, planned as one tour each, when path planning could not give them)."""
+    if s.phase != "patterns" or r.req_id != s.expect_req or s.pending is None:
+        return
+    s.expect_req = -1
+    prob, s.pending = s.pending, None
+    if r.ok:
+        prob = msgspec.structs.replace(prob, patterns=[*prob.patterns, *r.patterns])
+    else:
+        out.append(log_msg("warning", f"patterns of the new goals unavailable ({r.reason}): planned without sorties"))
+    _send_problem(s, prob, out)
 
 
 def after_return(s: MissionState, out: Out) -> None:

@@ -30,10 +30,11 @@ from harpia.services.mesh.runner import Out as Out
 from harpia.services.mission.expand import Step
 
 # Where the mission manager is. waiting: for the initial problem; planning: for a plan;
+# patterns: for the patterns of goals added in flight (then planning);
 # ready: a plan is in, the start ping's answer is not; fault / fault-mid: for fault detection's
 # word at an action boundary / between two chunks of a long route; acting: running an action's
 # steps; returning: flying to the nearest base; done: the summary is out.
-Phase = Literal["waiting", "planning", "ready", "fault", "fault-mid", "acting", "returning", "done"]
+Phase = Literal["waiting", "patterns", "planning", "ready", "fault", "fault-mid", "acting", "returning", "done"]
 Outcome = Literal["completed", "partial", "aborted", "infeasible"]
 
 MAX_SAME_PLANS = 2  # a replan that yields the same plan twice ends the mission
@@ -98,6 +99,7 @@ class MissionState:
     # What the photos and the sprayed swath cover (covering.py); mutable, so not a container
     # field: the working copy shares it (it only ever grows, and only from vehicle reports).
     meter: CoverageMeter | None = None
+    pending: PlanningProblem | None = None  # the replan waiting for the patterns of new goals
     end_status: Outcome | Literal[""] = ""
     end_reason: str = ""
 

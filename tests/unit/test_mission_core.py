@@ -430,3 +430,38 @@ def test_a_step_that_raises_halfway_leaves_the_runners_state_unchanged(monkeypat
     assert seen[0].plan is not None and GOAL_2 in seen[0].goals and not seen[0].events  # halfway indeed
     assert svc.state is before and before == snapshot
     assert before.plan is None and before.plan_times == [] and len(before.events) == 1
+
+
+def test_a_goal_added_in_flight_gets_its_pattern_before_the_replan() -> None:
+    from harpia.schemas.paths import DistanceReply, DistanceRequest
+    from harpia.schemas.planning import PatternCost, PatternSpec, Station
+
+    d = Driver()
+    g1 = Goal(action="take_image", region="region_1")
+    spec1 = PatternSpec(region="region_1", task="survey")
+    lon, lat = FMAP.to_wgs84(*FMAP.location("region_1"))
+    st = Station(at_m=0.0, working_m=0.0, lon=lon, lat=lat, routes=[])
+    pc1 = PatternCost(spec=spec1, tour_m=10.0, length_m=0.0, working_m=0.0, alt_m=100.0, speed_mps=3.0, stations=[st])
+    out = d.feed("planning/problem", msgspec.structs.replace(_problem([g1]), patterns=[pc1]))
+    ping = _only(out, Hold)
+    d.feed("vehicle/telemetry", _tel(0.0, 100.0))
+    d.feed("vehicle/reply", CommandDone(cmd_id=ping.cmd_id, ok=True))
+    plan = _plan("P1", "m.p0", ("clean_camera", ["base_1"]), ("go_to", ["base_1", "region_1"]))
+    q = _only(d.feed("planning/plan", plan), FaultQuery)
+    g5 = Goal(action="pulverize", region="region_5", agent="A", rate_l_ha=15.0)
+    d.feed("goals/accepted", GoalAdd(goal=g5))
+    from harpia.schemas.vehicle import CleanCamera
+
+    clean = _only(
+        d.feed("fault/decision", _decision(q, "continue", p_next=0.9, p_plan=0.9, battery_pct=100.0)), CleanCamera
+    )
+    out = d.feed("vehicle/reply", CommandDone(t=60.0, cmd_id=clean.cmd_id, ok=True))
+    # The new goal has no pattern yet: path planning is asked for it (with its own rate) first.
+    req = _only(out, DistanceRequest)
+    assert not any(isinstance(m, PlanningProblem) for _, m in out)
+    spec5 = PatternSpec(region="region_5", task="spray", rate_l_ha=15.0)
+    assert req.patterns == [spec5] and req.names == ["region_5"] and d.s.phase == "patterns"
+    pc5 = msgspec.structs.replace(pc1, spec=spec5)
+    out = d.feed("paths/reply", DistanceReply(req_id=req.req_id, ok=True, patterns=[pc5]))
+    prob = _only(out, PlanningProblem)
+    assert [pc.spec for pc in prob.patterns] == [spec1, spec5] and g5 in prob.mission.goals

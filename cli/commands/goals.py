@@ -24,6 +24,10 @@ def main(argv: list[str], prog: str) -> int:
     ap.add_argument("--region", required=True)
     ap.add_argument("--action", required=True, choices=["take_image", "pulverize"])
     ap.add_argument("--agent", default="", help="spray agent (pulverize)")
+    ap.add_argument("--gsd-cm", type=float, default=0.0, help="survey: ground sample distance (default: the drone's)")
+    ap.add_argument("--front-overlap", type=float, default=-1.0, help="survey: front overlap %% (default: drone's)")
+    ap.add_argument("--side-overlap", type=float, default=-1.0, help="survey: side overlap, %% (default: the drone's)")
+    ap.add_argument("--rate-l-ha", type=float, default=0.0, help="spray: litres per hectare (default: the drone's)")
     ap.add_argument("--uav", default="uav1")
     ap.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help="the mesh router's endpoint")
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the goal manager")
@@ -35,7 +39,20 @@ def main(argv: list[str], prog: str) -> int:
 def _run(a: argparse.Namespace) -> int:
     from harpia.services.mesh.zenoh_bus import ZenohBus
 
-    goal = Goal(action=a.action, region=a.region, agent=a.agent)
+    try:
+        goal = msgspec.convert(
+            {
+                "action": a.action,
+                "region": a.region,
+                "agent": a.agent,
+                "gsd_cm": a.gsd_cm,
+                "overlap": {"front": a.front_overlap, "side": a.side_overlap},
+                "rate_l_ha": a.rate_l_ha,
+            },
+            Goal,
+        )
+    except msgspec.ValidationError as e:
+        raise InputError(f"goal: {e}") from None
     msg: msgspec.Struct = GoalAdd(goal=goal, uav=a.uav) if a.op == "add" else GoalRemove(goal=goal, uav=a.uav)
     with ZenohBus(uav=a.uav, endpoint=a.endpoint, connect_timeout_ms=2000) as bus:
         bus.subscribe(topic(GOALS_ACCEPTED))

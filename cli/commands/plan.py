@@ -58,7 +58,7 @@ def build_problem(args: Any) -> PlanningProblem:
     fmap = resolve_map(args.map)
     profile = load_profile(args.drone)
     mission = load_mission(args.mission, fmap, profile)
-    dists, cov = distance_table(fmap, profile)
+    dists, cov = distance_table(fmap, profile, regions=[g.region for g in mission.goals])
     pats = patterns.costs(fmap, profile, collision_model(fmap, MARGIN_M), mission_patterns(mission))
     return problem_from_mission(fmap, profile, mission, args.health, dists, cov, uav=args.uav, patterns=pats)
 

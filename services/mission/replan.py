@@ -99,7 +99,9 @@ def on_patterns(s: MissionState, r: DistanceReply, out: Out) -> None:
     s.expect_req = -1
     prob, s.pending = s.pending, None
     if r.ok:
-        prob = msgspec.structs.replace(prob, patterns=[*prob.patterns, *r.patterns])
+        have = {c.region for c in prob.coverage}
+        cov = [*prob.coverage, *(c for c in r.coverage if c.region not in have)]
+        prob = msgspec.structs.replace(prob, patterns=[*prob.patterns, *r.patterns], coverage=cov)
     else:
         out.append(log_msg("warning", f"patterns of the new goals unavailable ({r.reason}): planned without sorties"))
     _send_problem(s, prob, out)

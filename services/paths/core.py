@@ -148,10 +148,13 @@ def on_distances(st: PathsState, req: DistanceRequest) -> DistanceReply:
     if unknown:
         return DistanceReply(req_id=req.req_id, ok=False, reason=f"unknown location(s): {', '.join(unknown)}")
     extra = {f"here_{i}": st.fmap.to_local(p.lon, p.lat) for i, p in enumerate(req.extra)}
+    # With patterns asked for (a mission's goals), region costs of those regions only: a region's
+    # patterns cost ~50 ms each, and the planner reads the goals' own (PatternCost) anyway.
+    regions = sorted({sp.region for sp in req.patterns} | set(req.names)) if req.patterns else None
     if extra:
-        dists, costs = distance_table_with(st.fmap, st.profile, extra, st.cmodel.margin_m)
+        dists, costs = distance_table_with(st.fmap, st.profile, extra, st.cmodel.margin_m, regions)
     else:
-        dists, costs = distance_table(st.fmap, st.profile, st.cmodel.margin_m)
+        dists, costs = distance_table(st.fmap, st.profile, st.cmodel.margin_m, regions)
     if req.names:
         keep = set(req.names) | set(extra)
         dists = [x for x in dists if x.a in keep and x.b in keep]

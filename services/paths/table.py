@@ -9,20 +9,20 @@ region whose pattern cannot be flown is left out of the coverage list.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import msgspec
 from harpia.schemas.drone import DroneProfile
 from harpia.schemas.errors import InputError
 from harpia.schemas.geo import FarmMap
-from harpia.schemas.planning import Distance, RegionCost
+from harpia.schemas.planning import Distance, PatternSpec, RegionCost
 from harpia.schemas.routing import visgraph
 from harpia.schemas.routing.collision import CollisionModel, collision_model, map_key
-from harpia.schemas.routing.route import XY, Route
-from harpia.services.paths.coverage import coverage
+from harpia.schemas.routing.route import XY, NoRoute, Route
+from harpia.services.paths import patterns
 
 MARGIN_M = 10.0  # the safety margin around no-fly zones every service uses unless told otherwise
-_TABLES: dict[tuple[str, str, float], tuple[list[Distance], list[RegionCost]]] = {}
+_TABLES: dict[tuple[object, ...], tuple[list[Distance], list[RegionCost]]] = {}
 
 
 def _lengths(cm: CollisionModel, points: Mapping[str, XY], pairs: list[tuple[str, str]]) -> list[Distance]:
@@ -36,21 +36,28 @@ def _lengths(cm: CollisionModel, points: Mapping[str, XY], pairs: list[tuple[str
     return out
 
 
-def region_costs(fmap: FarmMap, profile: DroneProfile, cm: CollisionModel) -> list[RegionCost]:
+def region_costs(
+    fmap: FarmMap, profile: DroneProfile, cm: CollisionModel, regions: Sequence[str] | None = None
+) -> list[RegionCost]:
+    """Tour lengths of the default patterns of `regions` (None: every region), through the same
+    cache as the goals' own patterns (patterns.build): a goal at the profile's defaults costs one
+    pattern build, not two."""
     out: list[RegionCost] = []
-    for name in fmap.regions:
-        s = coverage(fmap, name, "survey", profile, cm)
-        p = coverage(fmap, name, "spray", profile, cm)
-        if isinstance(s, Route) and isinstance(p, Route):
-            out.append(RegionCost(region=name, survey_m=s.length_m, spray_m=p.length_m))
+    for name in fmap.regions if regions is None else [r for r in fmap.regions if r in regions]:
+        s = patterns.build(fmap, profile, cm, PatternSpec(region=name, task="survey"))
+        p = patterns.build(fmap, profile, cm, PatternSpec(region=name, task="spray"))
+        if not isinstance(s, NoRoute) and not isinstance(p, NoRoute):
+            out.append(RegionCost(region=name, survey_m=s[2].tour_m, spray_m=p[2].tour_m))
     return out
 
 
 def distance_table(
-    fmap: FarmMap, profile: DroneProfile, margin_m: float = 10.0
+    fmap: FarmMap, profile: DroneProfile, margin_m: float = 10.0, regions: Sequence[str] | None = None
 ) -> tuple[list[Distance], list[RegionCost]]:
-    """Route lengths for every ordered pair of bases and regions, and survey/spray lengths."""
-    key = (map_key(fmap), msgspec.json.encode(profile).decode(), float(margin_m))
+    """Route lengths for every ordered pair of bases and regions, and survey/spray lengths of
+    `regions` (None: every region; a pattern costs ~50 ms, so a mission asks for its goals')."""
+    wanted = None if regions is None else tuple(sorted(set(regions)))
+    key = (map_key(fmap), msgspec.json.encode(profile).decode(), float(margin_m), wanted)
     hit = _TABLES.get(key)
     if hit is not None:
         return list(hit[0]), list(hit[1])
@@ -60,7 +67,7 @@ def distance_table(
     # Routes are symmetric: plan each unordered pair once and emit both directions.
     half = _lengths(cm, points, [(a, b) for i, a in enumerate(names) for b in names[i + 1 :]])
     dists = [d for x in half for d in (x, Distance(a=x.b, b=x.a, m=x.m))]
-    table = (dists, region_costs(fmap, profile, cm))
+    table = (dists, region_costs(fmap, profile, cm, wanted))
     if len(_TABLES) > 16:
         _TABLES.clear()
     _TABLES[key] = table
@@ -72,9 +79,10 @@ def distance_table_with(
     profile: DroneProfile,
     extra: Mapping[str, XY],
     margin_m: float = 10.0,
+    regions: Sequence[str] | None = None,
 ) -> tuple[list[Distance], list[RegionCost]]:
     """The table plus rows and columns for named local points (e.g. "here": the drone's position)."""
-    dists, costs = distance_table(fmap, profile, margin_m)
+    dists, costs = distance_table(fmap, profile, margin_m, regions)
     names = fmap.names()
     for n, p in extra.items():
         if n in names:

@@ -252,7 +252,9 @@ def _observe_started(state: FaultState, q: FaultQuery) -> FaultState:
     used = s.battery_pct - q.battery_pct
     if s.planned_pct < a.min_planned_pct or used < 0.0:  # not a draining action, or a recharge
         return replace(state, started=None)
-    acts = observe_action(state.actions, used, s.planned_pct / s.planned_rate, a)
+    est = _estimate_at(state, q.telemetry_seq)
+    ref = est.rate if est.airborne_s >= state.params.min_airborne_s else s.planned_rate
+    acts = observe_action(state.actions, used, s.planned_pct / s.planned_rate, a, ref)
     return replace(state, actions=acts, started=None)
 
 

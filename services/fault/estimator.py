@@ -134,18 +134,25 @@ class ActionParams:
 
 @dataclass(frozen=True)
 class ActionEstimate:
-    """Discounted sufficient statistics of the effective rate (%/s of planned duration)."""
+    """Discounted sufficient statistics of the overrun: an action's effective rate (%/s of its
+    planned duration) over the telemetry rate when it ended. Kept as a ratio so that a battery
+    that weakens suddenly shows at once through the telemetry rate, instead of being outvoted by
+    actions flown before the drop (measured: a drop to health 0.55 mid-sortie, telemetry 0.076
+    %/s, while absolute action statistics kept the estimate at 0.048 %/s for two sorties)."""
 
     weight: float = 0.0  # sum of precisions
     weighted: float = 0.0  # sum of precision x observation
     n: int = 0
 
 
-def observe_action(est: ActionEstimate, used_pct: float, planned_s: float, params: ActionParams) -> ActionEstimate:
-    """Fold in one completed action: `used_pct` observed over `planned_s` planned seconds."""
-    if planned_s <= 0.0 or used_pct < 0.0:
+def observe_action(
+    est: ActionEstimate, used_pct: float, planned_s: float, params: ActionParams, ref_rate: float
+) -> ActionEstimate:
+    """Fold in one completed action: `used_pct` observed over `planned_s` planned seconds, while
+    the telemetry rate was `ref_rate` (%/s)."""
+    if planned_s <= 0.0 or used_pct < 0.0 or ref_rate <= 0.0:
         return est
-    eff = used_pct / planned_s
+    eff = used_pct / planned_s / ref_rate
     var = max(params.obs_rel_sd * eff, 1e-6) ** 2
     return ActionEstimate(
         weight=params.forget * est.weight + 1.0 / var, weighted=params.forget * est.weighted + eff / var, n=est.n + 1
@@ -155,8 +162,11 @@ def observe_action(est: ActionEstimate, used_pct: float, planned_s: float, param
 def effective_rate(
     prior_rate: float, prior_sd: float, est: ActionEstimate, params: ActionParams
 ) -> tuple[float, float]:
-    """Posterior (mean, sd) of the effective rate: the telemetry rate as prior, actions as data."""
-    var0 = prior_sd**2 + (params.overrun_rel_sd * prior_rate) ** 2
+    """Posterior (mean, sd) of the effective rate: the telemetry rate times the overrun ratio,
+    whose prior is 1 (with the telemetry rate's own uncertainty) and whose data are the actions."""
+    if prior_rate <= 0.0:
+        return 0.0, prior_sd
+    var0 = (prior_sd / prior_rate) ** 2 + params.overrun_rel_sd**2
     prec = 1.0 / var0 + est.weight
-    mean = (prior_rate / var0 + est.weighted) / prec
-    return max(mean, 0.0), math.sqrt(1.0 / prec)
+    ratio = (1.0 / var0 + est.weighted) / prec
+    return max(ratio * prior_rate, 0.0), prior_rate * math.sqrt(1.0 / prec)

@@ -67,6 +67,9 @@ def initial_problem(s: GoalsState, start: MissionStart, spec: MissionSpec, reply
         distances=reply.distances,
         coverage=reply.coverage,
         patterns=reply.patterns,
+        # Named, not derived from the table: the table's region costs cover the goals' regions only,
+        # and a region without one must not pass for a base.
+        bases=sorted(s.fmap.bases),
         reason="initial",
         engine=start.engine,
     )

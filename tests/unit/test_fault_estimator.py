@@ -61,7 +61,10 @@ def test_effective_rate_follows_what_actions_really_cost() -> None:
     est = ActionEstimate()
     assert effective_rate(0.042, 0.002, est, a)[0] == pytest.approx(0.042)
     for _ in range(3):  # each action used 1.4x what it was planned to (turns, climbs)
-        est = observe_action(est, used_pct=1.4 * 8.0, planned_s=8.0 / 0.042, params=a)
+        est = observe_action(est, used_pct=1.4 * 8.0, planned_s=8.0 / 0.042, params=a, ref_rate=0.042)
     mean, sd = effective_rate(0.042, 0.002, est, a)
     assert mean == pytest.approx(1.4 * 0.042, rel=0.05) and sd < 0.1 * mean
-    assert observe_action(est, -1.0, 100.0, a) == est  # a recharge in between: not an observation
+    assert observe_action(est, -1.0, 100.0, a, 0.042) == est  # a recharge in between: not an observation
+    # The same overrun at a telemetry rate that has since doubled (the battery weakened): the
+    # effective rate follows the telemetry at once, scaled by the overrun learnt before.
+    assert effective_rate(0.084, 0.002, est, a)[0] == pytest.approx(2 * mean, rel=0.02)

@@ -60,3 +60,20 @@ def test_a_step_that_raises_halfway_leaves_the_runners_state_unchanged(monkeypat
     monkeypatch.undo()
     svc.handle(CaptureBus(uav="uav1"), "goals/request", START)  # the same message again: accepted now
     assert svc.state.spec is not None and svc.state.requests == 1
+
+
+def test_the_first_problem_names_the_maps_bases() -> None:
+    # The distance reply's region costs cover the goals' regions only: the planner must be told
+    # the bases, not infer them as "names without a region cost" (every other region would pass).
+    from harpia.schemas.planning import Distance, RegionCost
+
+    step, s = make_core(FMAP, DEFAULT_PROFILE)
+    s, out = step(s, "goals/request", START, 0.0)
+    req = next(m for _, m in out if isinstance(m, DistanceRequest))
+    rows = [Distance(a="base_1", b=r, m=100.0) for r in FMAP.regions]
+    reply = DistanceReply(
+        req_id=req.req_id, ok=True, distances=rows, coverage=[RegionCost(region=G1.region, survey_m=1.0, spray_m=1.0)]
+    )
+    s, out = step(s, "paths/reply", reply, 0.0)
+    prob = next(m for _, m in out if isinstance(m, PlanningProblem))
+    assert prob.bases == sorted(FMAP.bases)

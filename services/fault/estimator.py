@@ -60,6 +60,10 @@ class RateEstimate:
         return math.sqrt(max(self.rate_var, 0.0))
 
 
+JUMP_PCT = 2.0  # % below the prediction in one sample: a capacity jump, not a drain
+JUMP_SD = 6.0  # ... or this many sd of the prediction, whichever is larger
+
+
 def initial(params: EstimatorParams) -> RateEstimate:
     sd = params.prior_rel_sd * params.nominal_rate
     return RateEstimate(rate=params.nominal_rate, rate_var=sd * sd)
@@ -95,6 +99,11 @@ def update(est: RateEstimate, t: float, battery_pct: float, airborne: bool, para
     # Update with z = soc + v.
     innov = battery_pct - s
     denom = p_ss + params.reading_sd**2
+    if innov < -max(JUMP_PCT, JUMP_SD * math.sqrt(denom)):
+        # Charge gone at once (a cell lost) is not a faster drain: re-anchor, keep the rate. Since
+        # the rate reaches the planner directly (ratio to completed actions, core.py), a jump
+        # read as drain would call a healthy battery 5x weak (measured: 30 points lost in flight).
+        return _anchor(est, t, battery_pct, params, True)
     k_s = p_ss / denom
     k_r = p_sr / denom
     soc = s + k_s * innov

@@ -68,3 +68,20 @@ def test_effective_rate_follows_what_actions_really_cost() -> None:
     # The same overrun at a telemetry rate that has since doubled (the battery weakened): the
     # effective rate follows the telemetry at once, scaled by the overrun learnt before.
     assert effective_rate(0.084, 0.002, est, a)[0] == pytest.approx(2 * mean, rel=0.02)
+
+
+def test_a_capacity_jump_is_not_read_as_a_faster_drain() -> None:
+    from harpia.services.fault.estimator import EstimatorParams, initial, update
+
+    p = EstimatorParams()
+    est = initial(p)
+    soc = 90.0
+    for k in range(300):  # five minutes at the nominal drain, 1 Hz
+        est = update(est, float(k), soc - 0.042 * k, True, p)
+    before = est.rate
+    # A cell fails: 30 points gone between two samples; then the drain goes on as before.
+    est = update(est, 300.0, soc - 0.042 * 300 - 30.0, True, p)
+    for k in range(301, 360):
+        est = update(est, float(k), soc - 0.042 * k - 30.0, True, p)
+    assert before == pytest.approx(0.042, rel=0.1)
+    assert est.rate == pytest.approx(0.042, rel=0.1)  # unlike the 5x a drain reading gave
